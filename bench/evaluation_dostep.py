@@ -7,9 +7,10 @@ held), so it includes the ctypes call overhead but not FMPy's wrapper."""
 
 from tempfile import TemporaryDirectory
 
+from quarter_car_dostep import dostep_cost
+
 import fmus
 from cosim import export
-from quarter_car_dostep import dostep_cost
 
 
 def main():

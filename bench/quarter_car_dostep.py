@@ -8,10 +8,11 @@ import zipfile
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-import fmus
-from cosim import export
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+import fmus
+from cosim import export
 
 
 def dostep_cost(path, steps=100_000, h=1e-3, inputs=None):

@@ -24,7 +24,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fmus.leaf_spring import parabolic_rate  # noqa: E402
 from fmus.vehicles import bus, van  # noqa: E402
-from fmus.vehicles.modal import Corner, damped_frequencies, full_vehicle, mode_names, natural_frequencies, quarter_car  # noqa: E402
+from fmus.vehicles.modal import (  # noqa: E402
+    Corner,
+    damped_frequencies,
+    full_vehicle,
+    mode_names,
+    natural_frequencies,
+    quarter_car,
+)
 
 
 def tune_van():

@@ -13,10 +13,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim import algorithms
-from cosim.simulate import simulate
-from cosim.ssp import write_ssp
-from cosim.system import load_system, resolve
+from cosim.simulation import algorithms
+from cosim.simulation.simulate import simulate
+from cosim.systems import load_system, resolve
+from cosim.systems.ssp import write_ssp
 from fmus.vehicles import layout
 from orchestrator.systems import vehicle_system
 

@@ -1,19 +1,27 @@
 """cosim: FMI co-simulation toolkit for vehicle ride and suspension studies.
 
-Layers (each imports only the ones above it): model declaration (model, units),
-export (layout, codegen, model_description, export)."""
-
-__version__ = "0.1.0"
+Three layers, each importing only the ones before it (import-linter checks it):
+``cosim.modeling`` declares models and exports them as FMUs, ``cosim.systems`` describes and
+resolves systems of FMUs, ``cosim.simulation`` runs them.  ``errors`` and ``units`` serve all."""
 
 from .errors import CosimError, DeclarationError, ExportError, FMUError, UnitError  # noqa: E402
-from .model import Model  # noqa: E402
+from .modeling.model import Model  # noqa: E402
+from .version import __version__  # noqa: E402
 
 
 def export(model, out_dir=None, *, force=False):
-    """Export a declared model to ``out_dir/<name>.fmu`` (see cosim.exporter.export)."""
-    from .exporter import export as _export
+    """Export a declared model to ``out_dir/<name>.fmu`` (see cosim.modeling.exporter.export)."""
+    from .modeling.exporter import export as _export
 
     return _export(model, out_dir, force=force)
 
 
-__all__ = ["CosimError", "DeclarationError", "ExportError", "FMUError", "UnitError", "Model", "export", "__version__"]
+def simulate(system, **options):
+    """Run a system (file path, System or ResolvedSystem); see cosim.simulation.simulate.simulate."""
+    from .simulation.simulate import simulate as _simulate
+
+    return _simulate(system, **options)
+
+
+__all__ = ["CosimError", "DeclarationError", "ExportError", "FMUError", "UnitError", "Model", "export", "simulate",
+           "__version__"]

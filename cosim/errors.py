@@ -19,3 +19,15 @@ class ExportError(CosimError):
 
 class FMUError(CosimError):
     """An FMU returned an error status or could not be loaded."""
+
+
+class SystemDescriptionError(CosimError):
+    """A system file is wrong: names the file, component and connector."""
+
+
+class AlgebraicLoopError(CosimError):
+    """Connections form a cycle through outputs with direct feedthrough."""
+
+
+class NotAtRestError(CosimError):
+    """The system does not start at rest on a flat road."""

@@ -96,7 +96,7 @@ def _run(args):
     if Path(output).suffix not in (".parquet", ".csv"):
         raise SystemExit(f"cosim: output '{output}' must end in .parquet or .csv")
     if args.check_rest:
-        from cosim.equilibrium import check_at_rest
+        from cosim.simulation.equilibrium import check_at_rest
 
         check_at_rest(run.prepare(args.system, overrides.parse(args.parameter))[0])
     res = run.run(args.system, overrides=overrides.parse(args.parameter), stop_time=args.stop_time,

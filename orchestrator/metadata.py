@@ -14,7 +14,7 @@ import time
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
-from cosim.system_toml import to_dict, write_toml
+from cosim.systems.toml_file import to_dict, write_toml
 
 PACKAGES = ("cosim-ride", "fmpy", "numpy", "scipy", "pandas", "pyarrow", "sympy", "dask", "distributed", "matplotlib")
 

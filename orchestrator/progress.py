@@ -15,7 +15,7 @@ class Bar:
                              bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
 
     def fraction(self, f: float):
-        """Callback for cosim.simulate: the fraction done, 0..1."""
+        """Callback for cosim.simulation.simulate: the fraction done, 0..1."""
         if self._bar is not None:
             done = round(self._bar.total * min(max(f, 0.0), 1.0))
             if done > self._bar.n:

@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from cosim.simulate import simulate, write_results
-from cosim.system import System, load_system, resolve
+from cosim.simulation.simulate import simulate, write_results
+from cosim.systems import System, load_system, resolve
 
-from . import metadata, overrides as _overrides
+from . import metadata
+from . import overrides as _overrides
 from .progress import Bar
 
 EVALUATION = "eval"  # the evaluation component of orchestrator.systems.vehicle_system

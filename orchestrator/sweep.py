@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cosim.system_toml import from_dict, to_dict
+from cosim.systems.toml_file import from_dict, to_dict
 
 from . import metadata
 from .progress import Bar
@@ -79,7 +79,7 @@ def _start_client(scheduler, workers):
 def _pre_export(system, sweep: Sweep):
     """Export every model the points use once, here, so workers find the FMU cache warm."""
     import fmus
-    from cosim.exporter import export
+    from cosim.modeling.exporter import export
 
     names = {spec.model for spec in system.components.values() if spec.model and spec.fmu is None}
     names |= {str(v) for p in sweep.points for k, v in p.overrides.items() if k.endswith(".model")}

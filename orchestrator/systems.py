@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from cosim.system import ComponentSpec, ConnectionSpec, Experiment, System
+from cosim.systems import ComponentSpec, ConnectionSpec, Experiment, System
 from fmus.vehicles.layout import CORNERS, Vehicle
 
 

@@ -114,6 +114,7 @@ def road_model(name: str, *, variable_speed: bool) -> Model:
     else:
         model = Model(name, "Road profile under four wheels at constant speed: ISO 8608 random roads, test "
                             "obstacles, measured profiles", step_size=1e-3, stop_time=10.0)
+    model.at_rest = {"profile": "flat"}
     _parameters(model)
     if variable_speed:
         model.parameter("sweep.speed", 20.0, unit="m/s", min=1e-3, max=150.0,

@@ -1,7 +1,6 @@
 """Shared helpers of the Evaluation FMU tests: drive an Evaluation FMU with signals of time."""
 
 import numpy as np
-
 from fmi_helpers import Instance
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 from ctypes import c_double
 
 import numpy as np
-
 from fmi_helpers import Instance
 
 

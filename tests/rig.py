@@ -12,9 +12,8 @@ from __future__ import annotations
 from ctypes import POINTER, c_double
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
 from fmi_helpers import Instance
+from scipy.integrate import solve_ivp
 
 G = 9.80665
 

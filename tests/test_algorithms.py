@@ -6,14 +6,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from ecos_support import require_ecospy
 
 import fmus
-from cosim import algorithms
-from cosim.errors import CosimError
-from cosim.execution import AlgebraicLoopError, Execution
-from cosim.reference import Monolithic
-from cosim.simulate import simulate, write_results
-from cosim.system import load_system, resolve
+from cosim.errors import AlgebraicLoopError, CosimError
+from cosim.modeling.reference import Monolithic
+from cosim.simulation import algorithms
+from cosim.simulation.execution import Execution
+from cosim.simulation.simulate import simulate, write_results
+from cosim.systems import load_system, resolve
 
 ROOT = Path(__file__).resolve().parents[1]
 QUARTER_CAR = ROOT / "systems" / "quarter_car.toml"
@@ -76,8 +77,8 @@ def test_compiled_loop_equals_the_python_loop_bit_for_bit(rig, name, extrapolate
 
 
 def test_same_ssp_in_ecos_and_here_agrees_to_1e9(rig, tmp_path, fmu_dir):
-    ecospy = pytest.importorskip("ecospy")
-    from cosim.ssp import write_ssp
+    ecospy = require_ecospy()
+    from cosim.systems.ssp import write_ssp
 
     ssp = write_ssp(rig.system, tmp_path / "qc.ssp", fmu_dir)
     ours = simulate(load_system(ssp), algorithm=algorithms.make("jacobi-simultaneous", 1e-3, False),
@@ -186,7 +187,8 @@ def test_results_round_trip_through_parquet_and_csv(rig, tmp_path):
 
 
 def test_equilibrium_check_names_the_component_that_does_not_start_at_rest(fmu_dir):
-    from cosim.equilibrium import NotAtRestError, check_at_rest
+    from cosim.errors import NotAtRestError
+    from cosim.simulation.equilibrium import check_at_rest
 
     system = load_system(QUARTER_CAR)  # a swept-sine road: only flat roads are at rest
     check_at_rest(system, tol=1e-9, fmu_dir=fmu_dir)

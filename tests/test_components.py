@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ecos_support import require_ecospy
+from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 import fmus
 from cosim import export
-from fmi_helpers import Instance
 from fmus import damper, static_loads
 from fmus.errors import ParameterError
 from fmus.vehicles import bus, van
@@ -98,7 +99,7 @@ def test_cosimulation_and_model_exchange_agree(paths, name):
     ("SplitCarrier", "mount.F", 189 * G), ("LeafEquivalent", "mount.F", 483.5 * G),
     ("VehicleBody", "heave.a", 0.0), ("AntiRollBar", "left.F", 0.0)])
 def test_steps_in_ecos_and_stays_at_rest(paths, name, probe, expected):
-    ecospy = pytest.importorskip("ecospy", reason="ecospy is a test dependency (pip install .[test])")
+    ecospy = require_ecospy()
     with ecospy.EcosSimulationStructure() as ss:
         ss.add_model("m", str(paths[name]))
         with ecospy.EcosSimulation(structure=ss, step_size=1e-3) as sim:

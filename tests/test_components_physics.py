@@ -6,15 +6,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from linear_fmus import MESystem
 from scipy.optimize import curve_fit
 
 import fmus
 from cosim import export
-from cosim.master import Component, Jacobi
-from cosim.reference import Monolithic, t
+from cosim.modeling.reference import Monolithic, t
+from cosim.simulation.algorithms import Jacobi
+from cosim.simulation.simulate import simulate
+from cosim.systems import System
 from fmus import leaf_spring
 from fmus.vehicles import bus, layout, lev, modal, van
-from linear_fmus import MESystem
 
 MODELS = ("QuarterBody", "QuarterCar", "Tire", "SplitCarrier", "LeafEquivalent", "VehicleBody", "AntiRollBar")
 
@@ -138,9 +140,10 @@ def test_four_corners_on_a_heave_road_do_not_pitch_or_roll(paths):
                        0.02 * np.pi * np.sin(2 * np.pi * tt) if tt < 1 else 0.0)
     external = {k: (lambda tt, i=i: bump(tt)[i]) for pair in v.road_inputs.values() for i, k in enumerate(pair)}
     external = {k: (lambda tt, f=f: (f(tt), 0.0)) for k, f in external.items()}
-    comps = [Component(name, paths[model]) for name, model in v.components.items()]
-    res = Jacobi(1e-3, extrapolate=False).run(comps, v.connections, 1.5, record=["body.heave.z", "body.pitch.angle", "body.roll.angle"],
-                           external=external)
+    system = System.of({name: paths[model] for name, model in v.components.items()}, v.connections,
+                       stop_time=1.5, step_size=1e-3)
+    res = simulate(system, algorithm=Jacobi(1e-3, extrapolate=False),
+                   record=["body.heave.z", "body.pitch.angle", "body.roll.angle"], external=external)
     assert np.max(np.abs(res["body.heave.z"])) > 0.01
     assert np.max(np.abs(res["body.pitch.angle"])) < 1e-12 and np.max(np.abs(res["body.roll.angle"])) < 1e-12
 

@@ -3,9 +3,8 @@
 import pytest
 import sympy as sp
 
-from cosim import DeclarationError, Model
-from cosim.layout import build
-from cosim import units
+from cosim import DeclarationError, Model, units
+from cosim.modeling.layout import build
 
 
 def corner():
@@ -130,8 +129,9 @@ def test_derivative_unit_names():
 
 
 def test_calculated_parameters_may_use_each_other_and_pi(tmp_path):
-    from cosim import export
     from fmi_helpers import Instance
+
+    from cosim import export
 
     m = Model("Chain", "calculated parameters built on each other")
     d = m.parameter("d", 0.02, unit="m", min=0.0, description="bar diameter")

@@ -5,11 +5,11 @@ import math
 
 import pytest
 import sympy as sp
+from fmi_helpers import Instance
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim import DeclarationError, Model, export
-from fmi_helpers import Instance
 
 TAU = 0.05
 

@@ -1,8 +1,9 @@
 """Every exported FMU loads and steps in Ecos, an FMI master that is not FMPy."""
 
 import pytest
+from ecos_support import require_ecospy
 
-ecospy = pytest.importorskip("ecospy", reason="ecospy is a test dependency (pip install .[test])")
+ecospy = require_ecospy()
 
 
 @pytest.mark.parametrize("name, probe", [("Tire", "tire.F"), ("QuarterCar", "mount.F"), ("QuarterBody", "body.a")])

@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from evaluation_support import drive
+from fmi_helpers import Instance
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from evaluation_support import drive
-from fmi_helpers import Instance
 from fmus.evaluation_filters import W_E, analog_magnitude
 
 

@@ -11,7 +11,9 @@ from scipy import signal
 
 import fmus
 from cosim import export
-from cosim.master import Component, Jacobi
+from cosim.simulation.algorithms import Jacobi
+from cosim.simulation.simulate import simulate
+from cosim.systems import System
 from fmus.evaluation_filters import W_K
 from orchestrator.studies.quarter_car import CONNECTIONS
 
@@ -32,16 +34,16 @@ def analog_wk_sos(fs):
 @pytest.fixture(scope="module")
 def rig_run(core_fmus, fmu_dir, evaluation_fmus):
     road = export(fmus.get("Road"), fmu_dir).path
-    comps = [Component("road", road, {"iso.class": 3, "speed": 20.0, "random.seed": 7}),
-             Component("body", core_fmus["QuarterBody"]), Component("car", core_fmus["QuarterCar"]),
-             Component("tire", core_fmus["Tire"]),
-             Component("eval", evaluation_fmus["EvaluationQuarter"], {"t_settle": T_SETTLE})]
+    comps = {"road": (road, {"iso.class": 3, "speed": 20.0, "random.seed": 7}),
+             "body": core_fmus["QuarterBody"], "car": core_fmus["QuarterCar"], "tire": core_fmus["Tire"],
+             "eval": (evaluation_fmus["EvaluationQuarter"], {"t_settle": T_SETTLE})}
     connections = CONNECTIONS + [("road.FL.z", "tire.road.z"), ("road.FL.dz", "tire.road.dz"),
                                  ("body.body.a", "eval.body.a"), ("tire.tire.F", "eval.tire.F"),
                                  ("car.travel", "eval.travel")]
-    return Jacobi(H).run(comps, connections, T_END, record=[
+    frame = simulate(System.of(comps, connections, stop_time=T_END, step_size=H), algorithm=Jacobi(H), record=[
         "body.body.a", "tire.tire.F", "car.travel", "eval.body.weighted_rms", "eval.body.rms",
         "eval.tire.dynamic.rms", "eval.travel.rms", "eval.evaluation.duration"])
+    return {key: column.to_numpy() for key, column in frame.items()}
 
 
 def counted(res):

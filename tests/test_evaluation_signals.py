@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-
 from evaluation_support import drive
+
 from fmus.evaluation_filters import W_K, digital_magnitude
 
 H = 1e-3

@@ -8,10 +8,17 @@ within 0.03 dB, i.e. within the rounding of the table to three digits."""
 
 import numpy as np
 import pytest
-
 from evaluation_support import drive
-from fmus.evaluation_filters import (K_HORIZONTAL, K_VERTICAL, W_D, W_K, analog_magnitude, digital_magnitude,
-                                     vdi2057_k_law)
+
+from fmus.evaluation_filters import (
+    K_HORIZONTAL,
+    K_VERTICAL,
+    W_D,
+    W_K,
+    analog_magnitude,
+    digital_magnitude,
+    vdi2057_k_law,
+)
 
 FREQ = np.array([0.5, 0.63, 0.8, 1, 1.25, 1.6, 2, 2.5, 3.15, 4, 5, 6.3, 8, 10, 12.5, 16, 20, 25, 31.5, 40, 50,
                  63, 80])

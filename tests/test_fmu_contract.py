@@ -6,10 +6,9 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-
-from fmi_helpers import Instance
 
 MODELS = ("Tire", "QuarterCar", "QuarterBody")
 

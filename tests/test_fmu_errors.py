@@ -4,9 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
-
 from fmi_helpers import Instance
+from fmpy.fmi1 import FMICallException
 
 G = 9.80665
 

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 import fmus
-from cosim.master import Component, Jacobi
 from cosim.errors import CosimError
-from cosim.reference import Monolithic
+from cosim.modeling.reference import Monolithic
+from cosim.simulation.algorithms import Jacobi
+from cosim.simulation.simulate import simulate
+from cosim.systems import System
 from orchestrator.studies.quarter_car import CONNECTIONS
 
 W = 2 * np.pi * 3.0
@@ -17,19 +19,20 @@ ROAD = {"tire.road.z": lambda t: (0.005 * np.sin(W * t), 0.005 * W * np.cos(W * 
         "tire.road.dz": lambda t: (0.005 * W * np.cos(W * t), -0.005 * W * W * np.sin(W * t))}
 
 
-def rig(core_fmus):
-    return [Component("body", core_fmus["QuarterBody"]), Component("car", core_fmus["QuarterCar"]),
-            Component("tire", core_fmus["Tire"])]
+def rig(core_fmus, connections=CONNECTIONS, stop_time=3.0):
+    return System.of({name: core_fmus[model] for name, model in
+                      (("body", "QuarterBody"), ("car", "QuarterCar"), ("tire", "Tire"))},
+                     connections, stop_time=stop_time, step_size=1e-3)
 
 
 def test_jacobi_rms_body_acceleration_within_half_a_percent_of_reference(core_fmus):
     import sympy as sp
 
-    res = Jacobi(1e-3).run(rig(core_fmus), CONNECTIONS, 3.0, record=["body.body.a"], external=ROAD)
+    res = simulate(rig(core_fmus), algorithm=Jacobi(1e-3), record=["body.body.a"], external=ROAD)
     t = sp.Symbol("t", real=True)
     ref = Monolithic({"body": fmus.get("QuarterBody"), "car": fmus.get("QuarterCar"), "tire": fmus.get("Tire")},
                      CONNECTIONS, external={"tire.road.z": 0.005 * sp.sin(W * t), "tire.road.dz": 0.005 * W * sp.cos(W * t)})
-    sol = ref.simulate(3.0, t_eval=res["time"], outputs=["body.body.a"])
+    sol = ref.simulate(3.0, t_eval=res["time"].to_numpy(), outputs=["body.body.a"])
     rms = np.sqrt(np.mean(res["body.body.a"] ** 2))
     rms_ref = np.sqrt(np.mean(sol.outputs["body.body.a"] ** 2))
     assert rms == pytest.approx(rms_ref, rel=5e-3)
@@ -37,12 +40,12 @@ def test_jacobi_rms_body_acceleration_within_half_a_percent_of_reference(core_fm
 
 def test_input_with_two_sources_is_refused(core_fmus):
     with pytest.raises(CosimError, match=r"input 'car.mount.z' has two sources: 'body.mount.z' and 'body.mount.v'"):
-        Jacobi(1e-3).run(rig(core_fmus), [("body.mount.z", "car.mount.z"), ("body.mount.v", "car.mount.z")], 0.01)
+        simulate(rig(core_fmus, [("body.mount.z", "car.mount.z"), ("body.mount.v", "car.mount.z")], 0.01))
 
 
 def test_unknown_connector_is_named(core_fmus):
     with pytest.raises(CosimError, match=r"'car.mount.x': component 'car' has no connector 'mount.x'"):
-        Jacobi(1e-3).run(rig(core_fmus), [("body.mount.z", "car.mount.x")], 0.01)
+        simulate(rig(core_fmus, [("body.mount.z", "car.mount.x")], 0.01))
 
 
 def cli(*args):

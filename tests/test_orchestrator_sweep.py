@@ -7,9 +7,9 @@ import json
 
 import pandas as pd
 import pytest
+from test_orchestrator_cli import ROOT, cosim
 
 from orchestrator import sweep_file
-from test_orchestrator_cli import ROOT, cosim
 
 SWEEP = """
 [sweep]

@@ -4,11 +4,12 @@ against the monolithic scipy reference of the same declarations."""
 import numpy as np
 import pytest
 import sympy as sp
+from rig import MERig, analytic_body_acceleration, cs_jacobi
 
 import fmus
-from cosim.reference import Monolithic
-from orchestrator.studies.quarter_car import default_parameters as default_params, fitted_amplitude
-from rig import MERig, analytic_body_acceleration, cs_jacobi
+from cosim.modeling.reference import Monolithic
+from orchestrator.studies.quarter_car import default_parameters as default_params
+from orchestrator.studies.quarter_car import fitted_amplitude
 
 G = 9.80665
 AMP = 0.005  # road amplitude [m]: small enough that the tire never lifts and no stop is hit

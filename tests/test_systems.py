@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim.ssp import read_ssp, safe_extract, write_ssp
-from cosim.system import SystemDescriptionError, load_system, resolve
-from cosim.system_toml import read_toml, to_dict, write_toml
+from cosim.errors import SystemDescriptionError
+from cosim.systems import load_system, resolve
+from cosim.systems.ssp import read_ssp, safe_extract, write_ssp
+from cosim.systems.toml_file import read_toml, to_dict, write_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 QUARTER_CAR = ROOT / "systems" / "quarter_car.toml"
@@ -147,7 +148,7 @@ to = "gauge.x"
 ''')
     resolved = resolve(load_system(toml), tmp_path)
     assert resolved.connections[0].factor == pytest.approx(1000.0)
-    from cosim.simulate import simulate
+    from cosim.simulation.simulate import simulate
 
     df = simulate(resolved, record=["gauge.y"])
     assert df["gauge.y"].iloc[-1] == pytest.approx(100.0, rel=1e-12)  # 2 x 50 mm

@@ -15,7 +15,9 @@ import numpy as np
 
 import fmus
 from cosim import export
-from cosim.master import Component, Jacobi
+from cosim.simulation.algorithms import Jacobi
+from cosim.simulation.simulate import simulate
+from cosim.systems import System
 
 CONNECTIONS = [
     ("body.mount.z", "car.mount.z"), ("body.mount.v", "car.mount.v"), ("car.mount.F", "body.mount.F"),
@@ -73,12 +75,13 @@ def run(out_dir: Path, step_size=1e-3, frequencies=FREQUENCIES, progress=print) 
         settle = 10.0  # body mode (zeta 0.28 at 1.07 Hz) decays by e^-20
         periods = max(4, int(np.ceil(2 * freq)))
         t_end = round((settle + periods / freq) / step_size) * step_size
-        comps = [Component("body", paths["QuarterBody"]), Component("car", paths["QuarterCar"]),
-                 Component("tire", paths["Tire"])]
         external = {"tire.road.z": lambda t: (AMPLITUDE * np.cos(w * t), -AMPLITUDE * w * np.sin(w * t)),
                     "tire.road.dz": lambda t: (-AMPLITUDE * w * np.sin(w * t), -AMPLITUDE * w * w * np.cos(w * t))}
-        res = Jacobi(step_size).run(comps, CONNECTIONS, t_end, record=["body.body.a", "tire.tire.F"],
-                                    external=external)
+        system = System.of({name: paths[model] for name, model in
+                            (("body", "QuarterBody"), ("car", "QuarterCar"), ("tire", "Tire"))},
+                           CONNECTIONS, stop_time=t_end, step_size=step_size)
+        res = simulate(system, algorithm=Jacobi(step_size), record=["body.body.a", "tire.tire.F"],
+                       external=external)
         keep = res["time"] >= settle
         t = res["time"][keep]
         body = fitted_amplitude(t, res["body.body.a"][keep], freq) / AMPLITUDE

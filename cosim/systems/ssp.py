@@ -19,8 +19,9 @@ from pathlib import Path
 
 from lxml import etree
 
-from .errors import CosimError
-from .system import ComponentSpec, ConnectionSpec, Experiment, System, SystemDescriptionError
+from ..errors import CosimError, SystemDescriptionError
+from .resolve import resolve
+from .spec import ComponentSpec, ConnectionSpec, Experiment, System
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -111,8 +112,6 @@ def _ssd(system: System, resolved):
 
 def write_ssp(system: System, path: str | Path, fmu_dir: Path | None = None) -> Path:
     """Write ``system`` as an .ssp archive (or, if ``path`` has no suffix, an SSD folder)."""
-    from .system import resolve
-
     path = Path(path)
     resolved = resolve(system, fmu_dir)
     root = _ssd(system, resolved)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from .errors import DeclarationError
+from ..errors import DeclarationError
 from .model import BOOLEAN, INTEGER, REAL, STRING, Model, Variable
 
 # |lambda| * h for the RK4 substep: keeps the local error of the fastest mode ~1e-5.
@@ -125,7 +125,7 @@ def build(model: Model) -> Layout:
                            initial="calculated", start=None, kind=kind, expr=expr)
                 (lay.computed if var.type == REAL else lay.discrete).append(slot)
             slot.unit, slot.min, slot.max, slot.description, slot.var = var.unit, var.min, var.max, var.description, var
-    from . import units
+    from .. import units
 
     for state in lay.states:
         d = add(name=f"der({state.name})", type=REAL, causality="local", variability="continuous",

@@ -1,6 +1,6 @@
 """Simulate a system: the run loop, recording at output points, a DataFrame of results.
 
-    from cosim.simulate import simulate
+    from cosim import simulate
     df = simulate("systems/quarter_car.toml", stop_time=10.0, record=["body.body.a"])
 """
 
@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..errors import CosimError
+from ..systems import ResolvedSystem, System, load_system, resolve
 from . import algorithms
-from .errors import CosimError
 from .execution import Execution
-from .system import ResolvedSystem, System, load_system, resolve
 
 
 def default_record(resolved: ResolvedSystem) -> list[str]:

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import fmpy
 
-from . import __version__
+from ..errors import ExportError
+from ..version import __version__
 from .codegen import model_source, vr_header
-from .errors import ExportError
 from .layout import Layout, build
 from .model import Model
 from .model_description import model_description
@@ -102,6 +102,8 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     digest.update(model_description(lay, "@GUID@", source_names).encode())
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + files[name].encode() + b"\0")
+    if model.at_rest:
+        digest.update(json.dumps(model.at_rest, sort_keys=True).encode())
     key = digest.hexdigest()
     guid = "{" + str(uuid.UUID(key[:32])) + "}"
     files["model.c"] = files["model.c"].replace("@GUID@", guid)
@@ -130,6 +132,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             "rk4_substep_nominal_s": lay.solver_max_step.start,
             "spectral_radius_nominal_1_per_s": lay.spectral_radius_nominal,
             "event_indicators": [str(z) for z in lay.event_indicators],
+            "at_rest_parameters": model.at_rest,
         }
         partial = out / f".{model.name}.fmu.{os.getpid()}.part"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -141,6 +144,15 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             zf.writestr("documentation/index.html", _documentation(lay))
         os.replace(partial, target)  # atomic: parallel exports never see half an FMU
     return ExportResult(target, guid, rebuilt=True)
+
+
+def at_rest_parameters(fmu: str | os.PathLike) -> dict:
+    """The parameter values under which an FMU exported here is at rest ({} for any other FMU)."""
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return dict(json.loads(zf.read("resources/cosim.json")).get("at_rest_parameters", {}))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return {}
 
 
 def _cached_key(target: Path) -> str | None:

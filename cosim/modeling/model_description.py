@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from . import __version__, units
+from .. import units
+from ..version import __version__
 from .layout import Layout, Slot
 from .model import REAL, STRING
 

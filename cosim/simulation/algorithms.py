@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
-from .errors import CosimError
+from ..errors import CosimError
 from .execution import Execution, Slave, upstream_links
 
 
@@ -44,7 +44,7 @@ class Algorithm(ABC):
         try:
             slave.fmu.doStep(t, h)
         except Exception as exc:
-            from .errors import FMUError
+            from ..errors import FMUError
 
             raise FMUError(f"component '{slave.name}': doStep at t = {t} s failed: {exc}") from None
 

@@ -11,12 +11,8 @@ from dataclasses import dataclass, field
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
-from .errors import CosimError, FMUError
-from .system import ResolvedSystem
-
-
-class AlgebraicLoopError(CosimError):
-    """Connections form a cycle through outputs with direct feedthrough."""
+from ..errors import AlgebraicLoopError, FMUError
+from ..systems import ResolvedSystem
 
 
 class Slave:

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from . import units
-from .errors import DeclarationError
+from .. import units
+from ..errors import DeclarationError
 
 REAL, INTEGER, BOOLEAN, STRING = "Real", "Integer", "Boolean", "String"
 TYPES = (REAL, INTEGER, BOOLEAN, STRING)
@@ -111,6 +111,9 @@ class Model:
     variables: list[Variable] = field(default_factory=list)
     c_functions: dict[str, CFunction] = field(default_factory=dict)
     c_sources: list[Path] = field(default_factory=list)
+    # parameter values under which the model is at rest (a road generator: a flat profile); the
+    # at-rest check and the linearization apply them, so the framework needs no model knowledge
+    at_rest: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", self.name):

@@ -8,11 +8,23 @@ from __future__ import annotations
 import hashlib
 import os
 import subprocess
-from ctypes import (CDLL, CFUNCTYPE, POINTER, Structure, c_char_p, c_double, c_int, c_long, c_uint, c_void_p,
-                    cast, create_string_buffer)
+from ctypes import (
+    CDLL,
+    CFUNCTYPE,
+    POINTER,
+    Structure,
+    c_char_p,
+    c_double,
+    c_int,
+    c_long,
+    c_uint,
+    c_void_p,
+    cast,
+    create_string_buffer,
+)
 from pathlib import Path
 
-from ..errors import ExportError, FMUError
+from ...errors import ExportError, FMUError
 
 SOURCE = Path(__file__).with_name("master_loop.c")
 _lib = None

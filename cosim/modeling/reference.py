@@ -20,7 +20,7 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from .errors import CosimError
+from ..errors import CosimError
 from .model import Model
 
 t = sp.Symbol("t", real=True)

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import tomli_w
 
-from .system import ComponentSpec, ConnectionSpec, Experiment, System, SystemDescriptionError
+from ..errors import SystemDescriptionError
+from .spec import ComponentSpec, ConnectionSpec, Experiment, System
 
 _EXPERIMENT_KEYS = {"start_time", "stop_time", "step_size", "algorithm", "extrapolate", "tolerance", "output_interval"}
 _COMPONENT_KEYS = {"fmu", "model", "parameters", "step_multiple"}

@@ -1,80 +1,21 @@
-"""A system: components (FMUs or built-in models), connections, parameters, experiment.
+"""Resolve a system: every component to an FMU on disk, the wiring checked against the FMUs.
 
-The same concepts as SSP 1.0 (see ssp.py for the archive form and system_toml.py
-for the short human-written form).  ``load_system`` reads either, resolves every
-component to an FMU and checks the wiring against the FMUs' model descriptions,
-with messages that name the file, the component and the connector."""
+Messages name the file, the component and the connector."""
 
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
 from fmpy import read_model_description
 
-from . import units
-from .errors import CosimError
-
-
-class SystemDescriptionError(CosimError):
-    """A system file is wrong: names the file, component and connector."""
-
-
-ALGORITHMS = ("jacobi", "jacobi-simultaneous", "gauss-seidel", "adaptive")
-
-
-@dataclass
-class ComponentSpec:
-    name: str
-    fmu: str | None = None  # path, relative to the system file; used when given
-    model: str | None = None  # built-in model name (fmus.get), exported on load
-    parameters: dict = field(default_factory=dict)
-    step_multiple: int = 1  # multirate: steps every step_multiple base steps
-
-
-@dataclass
-class ConnectionSpec:
-    start: str  # "component.variable" (an output)
-    end: str  # "component.variable" (an input)
-    factor: float = 1.0  # end = factor * start + offset (SSP LinearTransformation)
-    offset: float = 0.0
-
-    @property
-    def start_component(self):
-        return self.start.split(".", 1)[0]
-
-    @property
-    def end_component(self):
-        return self.end.split(".", 1)[0]
-
-
-@dataclass
-class Experiment:
-    start_time: float = 0.0
-    stop_time: float = 10.0
-    step_size: float = 1e-3
-    algorithm: str = "gauss-seidel"
-    extrapolate: bool = True  # pass output derivatives to FMUs that interpolate inputs
-    tolerance: float = 1e-4  # adaptive algorithm: relative error per step
-    output_interval: float | None = None  # default: every base step
-
-
-@dataclass
-class System:
-    name: str
-    components: dict[str, ComponentSpec] = field(default_factory=dict)
-    connections: list[ConnectionSpec] = field(default_factory=list)
-    experiment: Experiment = field(default_factory=Experiment)
-    source: Path | None = None  # the file it was read from, for messages
-    base_dir: Path = field(default_factory=Path.cwd)  # relative FMU paths start here
-
-    def where(self) -> str:
-        return str(self.source) if self.source else f"system '{self.name}'"
-
-    def error(self, text: str) -> SystemDescriptionError:
-        return SystemDescriptionError(f"{self.where()}: {text}")
+from .. import units
+from ..errors import CosimError
+from ..modeling import registry
+from ..modeling.exporter import export
+from .spec import ALGORITHMS, ComponentSpec, ConnectionSpec, System
 
 
 @dataclass
@@ -163,11 +104,8 @@ def _component_fmu(system: System, comp: ComponentSpec, fmu_dir) -> Path:
     if comp.fmu is None and comp.model is None:
         raise system.error(f"component '{comp.name}': give 'fmu' (a path) or 'model' (a built-in name)")
     if comp.fmu is None:  # an SSP read back has both: the archive's FMU runs, the name is kept
-        import fmus
-        from .exporter import export
-
         try:
-            model = fmus.get(comp.model)
+            model = registry.resolve_model(comp.model, system.base_dir)
         except CosimError as exc:
             raise system.error(f"component '{comp.name}': {exc}") from None
         return export(model, fmu_dir).path
@@ -249,17 +187,3 @@ def _port(system: System, descriptions, key: str, role) -> Port:
             return Port(comp, var, v.causality, v.type, unit, v.valueReference)
     raise system.error(f"{'connection ' + role + ' ' if role else ''}'{key}': component '{comp}' has no "
                        f"connector '{var}'")
-
-
-def load_system(path: str | Path) -> System:
-    """Read a system file: SSP archive (.ssp), SSD folder or file, or TOML."""
-    path = Path(path)
-    if not path.exists():
-        raise SystemDescriptionError(f"{path}: no such system file")
-    if path.suffix == ".toml":
-        from .system_toml import read_toml
-
-        return read_toml(path)
-    from .ssp import read_ssp
-
-    return read_ssp(path)

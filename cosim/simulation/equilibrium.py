@@ -1,5 +1,8 @@
 """Does a system start at rest?  With every road made flat, every state derivative must vanish.
 
+A model names the parameter values that put it at rest (``Model.at_rest``, exported in the
+FMU's ``resources/cosim.json``; for the road generator a flat profile), so nothing here knows a road.
+
 Motion variables are deviations from static equilibrium and forces are total forces, so a
 consistent system on a flat road has all derivatives zero at t0; a corner whose sprung
 mass parameter disagrees with the body's, or a tire whose static load does not carry its
@@ -9,22 +12,18 @@ from __future__ import annotations
 
 import copy
 
-from .errors import CosimError
+from ..errors import NotAtRestError
+from ..modeling.exporter import at_rest_parameters
+from ..systems import ResolvedSystem, System, resolve
 from .execution import Execution
-from .system import ResolvedSystem, System, resolve
-
-
-class NotAtRestError(CosimError):
-    """The system does not start at rest on a flat road."""
 
 
 def moving_components(system: System | ResolvedSystem, tol: float = 1e-6, fmu_dir=None):
     """[(component, derivative, value)] of every state derivative above ``tol`` at t0 on flat roads."""
     resolved = system if isinstance(system, ResolvedSystem) else resolve(system, fmu_dir)
     flat = copy.deepcopy(resolved.system)
-    for name, md in resolved.descriptions.items():
-        if any(v.name == "profile" and v.type == "String" for v in md.modelVariables):
-            flat.components[name].parameters["profile"] = "flat"
+    for name, path in resolved.fmus.items():
+        flat.components[name].parameters.update(at_rest_parameters(path))
     flat_resolved = ResolvedSystem(flat, resolved.fmus, resolved.descriptions, resolved.connections)
     ex = Execution.create(flat_resolved)
     try:
