@@ -31,3 +31,11 @@ class AlgebraicLoopError(CosimError):
 
 class NotAtRestError(CosimError):
     """The system does not start at rest on a flat road."""
+
+
+class FMUTerminated(FMUError):
+    """An FMU ended the simulation (fmi2Terminated after fmi2Discard): results up to then are valid."""
+
+    def __init__(self, message: str, component: str = "", time: float = float("nan")):
+        super().__init__(message)
+        self.component, self.time = component, time

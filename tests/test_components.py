@@ -10,11 +10,11 @@ import pytest
 from ecos_support import require_ecospy
 from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
-from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 import fmus
 from cosim import export
+from cosim.errors import FMUError
 from fmus import damper, static_loads
 from fmus.errors import ParameterError
 from fmus.vehicles import bus, van
@@ -117,7 +117,7 @@ def test_steps_in_ecos_and_stays_at_rest(paths, name, probe, expected):
     ("LeafEquivalent", "damper.rebound.d_low", -100.0), ("AntiRollBar", "d", -0.02), ("VehicleBody", "I_yy", 0.0)])
 def test_fmu_refuses_a_negative_stiffness_or_slope_naming_it(paths, name, parameter, value):
     inst = Instance(paths[name], "CS")
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set(parameter, value)
     assert f"'{parameter}' = " in inst.log and "outside its allowed range" in inst.log
     inst.free()

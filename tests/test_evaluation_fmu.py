@@ -7,9 +7,9 @@ import pytest
 from evaluation_support import drive
 from fmi_helpers import Instance
 from fmpy import simulate_fmu
-from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from cosim.errors import FMUError
 from fmus.evaluation_filters import W_E, analog_magnitude
 
 
@@ -52,7 +52,7 @@ def test_fmu_state_restores_the_criteria(evaluation_fmus):
 
 def test_nan_input_is_refused_with_a_message(evaluation_fmus):
     inst = Instance(evaluation_fmus["EvaluationQuarter"], "CS").start()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set("body.a", float("nan"))
     assert "body.a" in inst.log
     inst.free()
@@ -62,7 +62,7 @@ def test_nan_input_is_refused_with_a_message(evaluation_fmus):
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_non_positive_window_is_refused_with_a_message(evaluation_fmus, window, value):
     inst = Instance(evaluation_fmus["EvaluationQuarter"], "CS")
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set(window, value)
         inst.start()
     assert window in inst.log

@@ -5,14 +5,15 @@ import math
 import numpy as np
 import pytest
 from fmi_helpers import Instance
-from fmpy.fmi1 import FMICallException
+
+from cosim.errors import FMUError
 
 G = 9.80665
 
 
 def test_negative_mass_is_refused_with_parameter_and_range(core_fmus):
     inst = Instance(core_fmus["QuarterBody"], "CS")
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set("m", -5.0)
     assert "'m' = -5 kg is outside its allowed range [0.01, 100000]" in inst.log
     inst.set("m", 300.0)  # the instance is still usable after a refused value
@@ -24,7 +25,7 @@ def test_negative_mass_is_refused_with_parameter_and_range(core_fmus):
 @pytest.mark.parametrize("value", [math.nan, math.inf])
 def test_non_finite_input_is_refused(core_fmus, value):
     inst = Instance(core_fmus["Tire"], "CS").start()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set("road.z", value)
     assert "'road.z' may not be set to" in inst.log
     assert math.isfinite(inst.get("tire.F"))
@@ -33,7 +34,7 @@ def test_non_finite_input_is_refused(core_fmus, value):
 
 def test_parameter_is_fixed_after_initialization(core_fmus):
     inst = Instance(core_fmus["QuarterCar"], "CS").start()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set("c_bw", 30e3)
     assert "parameter 'c_bw' is fixed once initialization has ended" in inst.log
     inst.free()
@@ -41,7 +42,7 @@ def test_parameter_is_fixed_after_initialization(core_fmus):
 
 def test_output_cannot_be_set(core_fmus):
     inst = Instance(core_fmus["QuarterCar"], "CS").start()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         inst.set("mount.F", 1.0)
     assert "'mount.F' is computed by the model and cannot be set" in inst.log
     inst.free()
@@ -49,12 +50,12 @@ def test_output_cannot_be_set(core_fmus):
 
 def test_call_in_the_wrong_state_is_an_error_not_a_crash(core_fmus):
     inst = Instance(core_fmus["QuarterCar"], "CS")  # still in initialization mode
-    with pytest.raises(FMICallException):
-        inst.fmu.doStep(0.0, 1e-3)
+    with pytest.raises(FMUError):
+        inst.doStep(0.0, 1e-3)
     assert "fmi2DoStep may not be called in state 'initialization mode'" in inst.log
     inst.start()
-    with pytest.raises(FMICallException):
-        inst.fmu.enterInitializationMode()
+    with pytest.raises(FMUError, match="fmi2EnterInitializationMode failed"):
+        inst._call("enterInitializationMode")
     assert "fmi2EnterInitializationMode may not be called in state 'step complete'" in inst.log
     inst.fmu.doStep(0.0, 1e-3)  # and the instance goes on
     inst.free()
@@ -75,8 +76,8 @@ def test_model_exchange_function_on_a_cosimulation_instance_is_refused(core_fmus
 def test_doStep_at_the_wrong_time_is_refused(core_fmus):
     inst = Instance(core_fmus["QuarterBody"], "CS").start()
     inst.fmu.doStep(0.0, 0.01)
-    with pytest.raises(FMICallException):
-        inst.fmu.doStep(0.5, 0.01)
+    with pytest.raises(FMUError):
+        inst.doStep(0.5, 0.01)
     assert "step starts at t = 0.5 s but the FMU is at t = 0.01" in inst.log
     inst.free()
 
@@ -86,12 +87,12 @@ def test_a_state_going_non_finite_stops_with_error_naming_it(core_fmus):
     inst = Instance(core_fmus["QuarterCar"], "CS", start_values={
         "m_w": 0.01, "stop.c": 1e9, "stop.bump": 0.0, "stop.rebound": 0.0, "solver.max_step": 1.0}).start()
     inst.set("tire.F", 1e7)
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         for k in range(1000):
-            inst.fmu.doStep(k * 1.0, 1.0)
+            inst.doStep(k * 1.0, 1.0)
     assert "QuarterCar: state 'hub." in inst.log and "during the step from t =" in inst.log
-    with pytest.raises(FMICallException):  # in the error state only reading is allowed
-        inst.fmu.doStep(k * 1.0, 1.0)
+    with pytest.raises(FMUError):  # in the error state only reading is allowed
+        inst.doStep(k * 1.0, 1.0)
     inst.free()
 
 

@@ -127,7 +127,7 @@ class Adaptive(Algorithm):
         # an absolute error of nothing
         self.scale = {}
         for l in ex.links:
-            nominal = l.src.vars[l.src_name].nominal
+            nominal = l.src.fmu.vars[l.src_name].nominal
             self.scale[id(l)] = max(abs(l.last), abs(float(nominal)) if nominal else 1.0)
 
     def step(self, ex, n, t0):  # pragma: no cover - the execution calls advance for variable-step algorithms

@@ -8,59 +8,32 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fmpy import extract
-from fmpy.fmi2 import FMU2Slave
-
-from ..errors import AlgebraicLoopError, FMUError
+from ..errors import AlgebraicLoopError
 from ..systems import ResolvedSystem
+from .instance import open_instance
 
 
 class Slave:
-    """One FMU instance of the system, with its variables by name."""
+    """One FMU instance of the system with what the exchange needs to know about it."""
 
     def __init__(self, name, path, md, parameters, step_multiple=1, tolerance=None):
         self.name, self.md, self.step_multiple = name, md, step_multiple
-        self.vars = {v.name: v for v in md.modelVariables}
         self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
                             for u in md.outputs}
         cs = md.coSimulation
         self.can_interpolate = bool(cs.canInterpolateInputs)
         self.output_derivatives = (cs.maxOutputDerivativeOrder or 0) >= 1
         self.can_rollback = bool(cs.canGetAndSetFMUstate)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cs.modelIdentifier,
-                             instanceName=name)
-        self.fmu.instantiate()
-        self.fmu.setupExperiment(tolerance=tolerance, startTime=0.0)
-        self.fmu.enterInitializationMode()
-        self.parameters = dict(parameters)
-        for key, value in parameters.items():
-            self.set(key, value)
-        self.time = 0.0
-
-    def vr(self, name):
-        return self.vars[name].valueReference
-
-    def set(self, name, value):
-        var = self.vars[name]
+        self.fmu = open_instance(name, path, md, tolerance=tolerance)
         try:
-            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                      "String": self.fmu.setString}[var.type]
-            setter([var.valueReference], [value])
-        except Exception as exc:
-            raise FMUError(f"component '{self.name}': setting '{name}' = {value!r} failed: {exc}") from None
-
-    def get(self, name):
-        var = self.vars[name]
-        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean,
-                  "String": self.fmu.getString}[var.type]
-        return getter([var.valueReference])[0]
+            for key, value in parameters.items():
+                self.fmu.set(key, value)
+        except Exception:
+            self.fmu.free()
+            raise
 
     def free(self):
-        try:
-            self.fmu.terminate()
-        except Exception:
-            pass
-        self.fmu.freeInstance()
+        self.fmu.free()
 
 
 @dataclass
@@ -151,7 +124,6 @@ class Execution:
     resolved: ResolvedSystem
     slaves: dict[str, Slave] = field(default_factory=dict)
     links: list[Link] = field(default_factory=list)
-    time: float = 0.0
 
     @classmethod
     def create(cls, resolved: ResolvedSystem, tolerance=None) -> "Execution":
@@ -182,13 +154,9 @@ class Execution:
             link.last = link.read()
             link.write(link.last)
         for slave in self.slaves.values():
-            try:
-                slave.fmu.exitInitializationMode()
-            except Exception as exc:
-                raise FMUError(f"component '{slave.name}': initialization failed: {exc}") from None
-        self.time = self.resolved.system.experiment.start_time
+            slave.fmu.exitInitializationMode()
 
-    def exchange(self, t, links=None, rates=True, simultaneous=False):
+    def exchange(self, t, rates=True, simultaneous=False):
         """Move every value at time t; with rates, pass first-order derivatives too.
 
         Values move in dependency order, so an output with direct feedthrough sees inputs
@@ -204,7 +172,7 @@ class Execution:
                     if link.type == "Real" and link.dst.can_interpolate:
                         link.write_rate(link.source_rate())
             return
-        links = self.order if links is None else links
+        links = self.order
         for link in links:
             link.last = link.read()
             link.write(link.last)

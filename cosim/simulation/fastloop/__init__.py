@@ -80,7 +80,7 @@ def _array(ctype, values):
 
 
 def _fn(slave, name):
-    return cast(getattr(slave.fmu.dll, name), c_void_p).value
+    return slave.fmu.function_address(name)
 
 
 def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=None):
