@@ -15,8 +15,6 @@ import numpy as np
 from fmi_helpers import Instance
 from scipy.integrate import solve_ivp
 
-G = 9.80665
-
 
 def analytic_body_acceleration(freq, amp, p):
     """Complex body-acceleration amplitude of the linear two-mass corner under road z = amp e^{jwt}."""

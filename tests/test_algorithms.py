@@ -15,6 +15,7 @@ from cosim.simulation import algorithms
 from cosim.simulation.execution import Execution
 from cosim.simulation.simulate import simulate, write_results
 from cosim.systems import load_system, resolve
+from fmus.constants import G
 
 ROOT = Path(__file__).resolve().parents[1]
 QUARTER_CAR = ROOT / "systems" / "quarter_car.toml"
@@ -170,7 +171,7 @@ def test_rig_starts_at_rest_and_an_inconsistent_corner_is_named(rig, fmu_dir):
     moving = ex.check_at_rest(tol=1e-9)
     ex.free()
     assert {c for c, _, _ in moving} == {"body", "car"}
-    assert any(der == "der(mount.v)" and value == pytest.approx(50 * 9.80665 / 400, rel=1e-9)
+    assert any(der == "der(mount.v)" and value == pytest.approx(50 * G / 400, rel=1e-9)
                for c, der, value in moving)
 
 

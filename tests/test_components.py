@@ -16,12 +16,12 @@ import fmus
 from cosim import export
 from cosim.errors import FMUError
 from fmus import damper, static_loads
+from fmus.constants import G
 from fmus.errors import ParameterError
 from fmus.vehicles import bus, van
 
 ROOT = Path(__file__).resolve().parents[1]
 NEW = ("SplitCarrier", "LeafEquivalent", "VehicleBody", "AntiRollBar")
-G = 9.80665
 # FMPy 0.3.x CVode stops with "mxstep steps taken" on large input swings at 1e-8 (also the
 # committed QuarterCar with a 3 kN tire-force swing); 1e-6 is ample against the 1 % test
 RTOL_ME = 1e-6

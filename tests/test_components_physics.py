@@ -16,6 +16,7 @@ from cosim.simulation.algorithms import Jacobi
 from cosim.simulation.simulate import simulate
 from cosim.systems import System
 from fmus import leaf_spring
+from fmus.constants import G
 from fmus.vehicles import bus, layout, lev, modal, van
 
 MODELS = ("QuarterBody", "QuarterCar", "Tire", "SplitCarrier", "LeafEquivalent", "VehicleBody", "AntiRollBar")
@@ -121,10 +122,10 @@ def test_forces_through_the_centre_of_gravity_give_heave_without_pitch_or_roll(p
     inst = Instance(paths["VehicleBody"], "ME", start_values=p).start()
     loads = van.parameters()
     for c in layout.CORNERS:
-        inst.set(f"{c}.mount.F", 1.1 * loads[f"{c}.m_b"] * 9.80665)
-    assert inst.get("heave.a") == pytest.approx(0.1 * 9.80665, rel=1e-12)
+        inst.set(f"{c}.mount.F", 1.1 * loads[f"{c}.m_b"] * G)
+    assert inst.get("heave.a") == pytest.approx(0.1 * G, rel=1e-12)
     assert abs(inst.get("pitch.a")) < 1e-12 and abs(inst.get("roll.a")) < 1e-12
-    inst.set("FL.mount.F", 1.1 * loads["FL.m_b"] * 9.80665 + 100.0)
+    inst.set("FL.mount.F", 1.1 * loads["FL.m_b"] * G + 100.0)
     assert inst.get("pitch.a") == pytest.approx(-100.0 * p["a"] / p["I_yy"], rel=1e-12)
     assert inst.get("roll.a") == pytest.approx(100.0 * p["track.front"] / 2 / p["I_xx"], rel=1e-12)
     inst.free()

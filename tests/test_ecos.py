@@ -3,6 +3,8 @@
 import pytest
 from ecos_support import require_ecospy
 
+from fmus.constants import G
+
 ecospy = require_ecospy()
 
 
@@ -10,7 +12,6 @@ ecospy = require_ecospy()
 def test_loads_and_steps_in_ecos(core_fmus, name, probe):
     from ecospy import EcosSimulation, EcosSimulationStructure
 
-    G = 9.80665
     with EcosSimulationStructure() as ss:
         ss.add_model("m", str(core_fmus[name]))
         with EcosSimulation(structure=ss, step_size=1e-3) as sim:

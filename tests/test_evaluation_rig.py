@@ -14,6 +14,7 @@ from cosim import export
 from cosim.simulation.algorithms import Jacobi
 from cosim.simulation.simulate import simulate
 from cosim.systems import System
+from fmus.constants import G
 from fmus.evaluation_filters import W_K
 from orchestrator.studies.quarter_car import CONNECTIONS
 
@@ -64,7 +65,7 @@ def test_weighted_rms_agrees_with_offline_scipy_weighting(rig_run):
 def test_unweighted_criteria_are_the_rms_of_the_recorded_samples(rig_run):
     mask = counted(rig_run)
     assert rig_run["eval.evaluation.duration"][-1] == pytest.approx(T_END - T_SETTLE, rel=1e-9)
-    static = (400.0 + 40.0) * 9.80665
+    static = (400.0 + 40.0) * G
     for name, x in (("eval.body.rms", rig_run["body.body.a"]),
                     ("eval.tire.dynamic.rms", rig_run["tire.tire.F"] - static),
                     ("eval.travel.rms", rig_run["car.travel"])):

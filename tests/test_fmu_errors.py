@@ -7,8 +7,7 @@ import pytest
 from fmi_helpers import Instance
 
 from cosim.errors import FMUError
-
-G = 9.80665
+from fmus.constants import G
 
 
 def test_negative_mass_is_refused_with_parameter_and_range(core_fmus):

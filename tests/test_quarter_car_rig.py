@@ -11,7 +11,6 @@ from cosim.modeling.reference import Monolithic
 from orchestrator.studies.quarter_car import default_parameters as default_params
 from orchestrator.studies.quarter_car import fitted_amplitude
 
-G = 9.80665
 AMP = 0.005  # road amplitude [m]: small enough that the tire never lifts and no stop is hit
 
 
