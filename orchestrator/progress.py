@@ -1,33 +1,92 @@
-"""A progress bar on stderr that only appears once a run has taken more than 2 s."""
+"""Progress on stderr: a bar on a terminal (appearing once a run has taken more than 2 s), and
+without one (a log file, a batch job) a plain line every few seconds."""
 
 from __future__ import annotations
 
 import sys
+import time
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600:d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+class Lines:
+    """``description: 1200/10000 pt (12 %), 85.3 pt/s, 0:00:14 elapsed, 0:01:43 left`` every ``interval`` s."""
+
+    def __init__(self, description: str, total: float, unit: str, stream, interval: float = 5.0):
+        self.description, self.total, self.unit, self.stream, self.interval = description, total, unit, stream, interval
+        self.n = 0.0
+        self.note = ""
+        self.start = self.last = time.monotonic()
+        self.printed = False
+
+    def update(self, n: float) -> None:
+        self.n += n
+        now = time.monotonic()
+        if now - self.last >= self.interval:
+            self.last = now
+            self.line(now)
+
+    def line(self, now: float) -> None:
+        elapsed = now - self.start
+        rate = self.n / elapsed if elapsed > 0 else 0.0
+        left = (self.total - self.n) / rate if rate > 0 else float("nan")
+        fraction = self.n / self.total if self.total else 1.0
+        text = (f"{self.description}: {self.n:g}/{self.total:g} {self.unit} ({100 * fraction:.0f} %), "
+                f"{rate:.3g} {self.unit}/s, {_duration(elapsed)} elapsed"
+                + (f", {_duration(left)} left" if left == left else "") + (f", {self.note}" if self.note else ""))
+        print(text, file=self.stream, flush=True)
+        self.printed = True
+
+    def close(self) -> None:
+        now = time.monotonic()
+        if self.printed or now - self.start >= 2.0:
+            self.line(now)
 
 
 class Bar:
-    def __init__(self, description: str, total: float = 100, unit: str = "%", enabled: bool = True):
-        self._bar = None
-        if enabled:
+    def __init__(self, description: str, total: float = 100, unit: str = "%", enabled: bool = True,
+                 interval: float = 5.0, stream=None):
+        self._bar = self._lines = None
+        stream = stream or sys.stderr
+        if enabled and stream.isatty():
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=description, unit=unit, delay=2.0, file=sys.stderr, leave=False,
-                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
+            self._bar = tqdm(total=total, desc=description, unit=unit, delay=2.0, file=stream, leave=False,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]"
+                                        "{postfix}")
+        elif enabled:
+            self._lines = Lines(description, total, unit, stream, interval)
+        self.total = total
+        self.n = 0.0
 
     def fraction(self, f: float):
         """Callback for cosim.simulation.simulate: the fraction done, 0..1."""
-        if self._bar is not None:
-            done = round(self._bar.total * min(max(f, 0.0), 1.0))
-            if done > self._bar.n:
-                self._bar.update(done - self._bar.n)
+        done = round(self.total * min(max(f, 0.0), 1.0))
+        if done > self.n:
+            self.advance(done - self.n)
 
-    def advance(self, n: int = 1):
+    def advance(self, n: float = 1):
+        self.n += n
         if self._bar is not None:
             self._bar.update(n)
+        elif self._lines is not None:
+            self._lines.update(n)
+
+    def note(self, text: str):
+        """A short status after the count (``3 failed``)."""
+        if self._bar is not None:
+            self._bar.set_postfix_str(text, refresh=False)
+        elif self._lines is not None:
+            self._lines.note = text
 
     def close(self):
         if self._bar is not None:
             self._bar.close()
+        elif self._lines is not None:
+            self._lines.close()
 
     def __enter__(self):
         return self

@@ -10,7 +10,7 @@ import pandas as pd
 
 from cosim.errors import CosimError
 
-from . import figures, metadata
+from . import figures, metadata, sweep_store
 
 
 class ReportError(CosimError):
@@ -94,10 +94,12 @@ def sweep_report(folder: Path, out: Path) -> Path:
             figures.bars({c: means[c].to_dict() for c in headline}, out / name, title=f"criteria by {g}")
             images.append((name, f"criteria by {g} (mean over the other dimensions)"))
     frames = {}
-    for _, row in ok.head(figures.MAX_SIGNALS).iterrows():
-        p = folder / "points" / f"{row['point']}.parquet"
-        if p.is_file():
-            frames[", ".join(f"{k}={row[k]}" for k in swept) or row["point"]] = pd.read_parquet(p)
+    shown_points = ok.head(figures.MAX_SIGNALS)
+    signals = sweep_store.read_signals(folder, list(shown_points["point"]))
+    for _, row in shown_points.iterrows():
+        frame = signals[signals["point"] == row["point"]].drop(columns="point")
+        if len(frame):
+            frames[", ".join(f"{k}={row[k]}" for k in swept) or row["point"]] = frame.reset_index(drop=True)
     if frames:
         cols = next(iter(frames.values())).columns
         acc = figures.accelerations(cols)

@@ -1,131 +1,135 @@
-"""Run a sweep's points on Dask distributed; write each point as it completes; resume.
+"""Run a sweep's points on Dask distributed, with no shared filesystem; write results; resume.
 
-Each worker process builds, resolves and simulates its point itself (an FMU instance
-cannot be pickled): what travels is the system as a dict and the point's overrides.
-Layout of the output folder:
+The client packs what the points need (orchestrator.shipping: FMUs, data files and the master
+loop by sha256) and scatters it to the workers once. Points travel in tasks of several points
+each (a few ids and overrides); a worker keeps its loaded FMUs between points and resets them
+(orchestrator.sweep_worker). Results come back to the client, which writes them as one Parquet
+dataset (orchestrator.sweep_store); a worker writes nothing the client reads. Only a window of
+tasks is in flight, so the client's memory does not grow with the number of points.
 
-    points/<id>.parquet    recorded signals of a point
-    points/<id>.json       its status (ok / failed + error), values, criteria, metadata
+    points/, signals/            the dataset (parts of many points each)
     criteria.parquet, criteria.csv   one row per point: swept values, status, scalar criteria
-    sweep.json             the sweep's points and options, the system hash
+    sweep.json                   the sweep's points and options, the system hash, the shipped FMUs
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import os
+import sys
 import time
-import traceback
 from pathlib import Path
 
 import pandas as pd
 
-from cosim.systems.toml_file import from_dict, to_dict
-
-from . import metadata
+from . import metadata, shipping, sweep_store
 from .progress import Bar
-from .run import EVALUATION, criteria, prepare, run
+from .run import EVALUATION, prepare
 from .sweep_file import Sweep
+from .sweep_worker import run_points
 
 
-def run_point(system_dict: dict, source: str | None, overrides: dict, options: dict) -> dict:
-    """On a worker: one point. Never raises, so one bad point cannot stop the sweep."""
-    t0 = time.perf_counter()
-    try:
-        system = from_dict(system_dict, source=Path(source) if source else None)
-        record = options.get("record")
-        result = run(system, overrides=overrides, stop_time=options.get("stop_time"),
-                     step_size=options.get("step_size"), algorithm=options.get("algorithm"),
-                     output_interval=options.get("output_interval"), record=record, progress=False)
-        scalars = criteria(result.frame)
-        for key in result.frame.columns[1:]:
-            if not key.startswith(EVALUATION + "."):
-                signal = result.frame[key]
-                scalars[f"{key}.rms"] = float((signal ** 2).mean() ** 0.5)
-                scalars[f"{key}.peak"] = float(signal.abs().max())
-        return {"status": "ok", "criteria": scalars, "frame": result.frame, "meta": result.meta,
-                "elapsed_s": time.perf_counter() - t0, "worker_pid": os.getpid()}
-    except Exception as exc:  # recorded with the point; the sweep goes on
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        return {"status": "failed", "error": f"{type(exc).__name__}: {message}",
-                "traceback": traceback.format_exc(), "elapsed_s": time.perf_counter() - t0,
-                "worker_pid": os.getpid()}
+def record_list(job, blobs, options: dict) -> list[str]:
+    """The evaluation FMU's criteria outputs plus the sweep's ``record`` (criteria need only the
+    end values, the signals are what the report plots); without either, every output."""
+    import io
 
+    from fmpy import read_model_description
 
-def record_list(system, options: dict) -> list[str] | None:
-    """The evaluation FMU's outputs plus the sweep's `record` (criteria need only the end values,
-    but the signals they come from are what the report plots)."""
-    import fmus
+    def outputs(name):
+        md = read_model_description(io.BytesIO(blobs[job.components[name]["fmu"]]))
+        return [v for v in md.modelVariables if v.causality == "output"]
 
     keep = list(options.get("record", []))
-    spec = system.components.get(EVALUATION)
-    if spec is not None and spec.model:
-        keep += [f"{EVALUATION}.{v.name}" for v in fmus.get(spec.model).variables
-                 if v.causality == "output" and v.type == "Real" and not v.name.endswith(("running_rms", "weighted", "running"))]
-    return keep or None
+    if EVALUATION in job.components:
+        keep += [f"{EVALUATION}.{v.name}" for v in outputs(EVALUATION) if v.type == "Real"
+                 and not v.name.endswith(("running_rms", "weighted", "running"))]
+    if not keep:
+        keep = [f"{name}.{v.name}" for name in job.components for v in outputs(name)
+                if v.type in ("Real", "Integer", "Boolean")]
+    return keep
 
 
-def _start_client(scheduler, workers):
+def start_client(scheduler=None, workers=2):
+    """A client of the scheduler at ``scheduler``, else of a new local cluster; (client, cluster)."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        return Client(scheduler, timeout="20s"), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+                           host="127.0.0.1", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
-def _pre_export(system, sweep: Sweep):
-    """Export every model the points use once, here, so workers find the FMU cache warm."""
-    import fmus
-    from cosim.modeling.exporter import export
-
-    names = {spec.model for spec in system.components.values() if spec.model and spec.fmu is None}
-    names |= {str(v) for p in sweep.points for k, v in p.overrides.items() if k.endswith(".model")}
-    for name in sorted(names):
-        try:
-            export(fmus.get(name))
-        except Exception:  # the point that uses it will record the error
-            pass
+def chunk_size(n_points: int, n_workers: int) -> int:
+    """Points per task: several, so Dask's per-task cost is shared, yet about twenty tasks per
+    worker so the load stays balanced and progress is smooth."""
+    return max(1, min(50, n_points // max(1, 20 * n_workers)))
 
 
-def _write_point(out: Path, point, result: dict) -> dict:
-    entry = {"id": point.id, "values": point.values, "overrides": point.overrides, "status": result["status"],
-             "elapsed_s": round(result["elapsed_s"], 3)}
-    if result["status"] == "ok":
-        frame_path = out / "points" / f"{point.id}.parquet"
-        result["frame"].to_parquet(frame_path, index=False)
-        entry.update(criteria=result["criteria"], meta=result["meta"], results=frame_path.name)
-    else:
-        entry.update(error=result["error"], traceback=result["traceback"])
-    tmp = out / "points" / f".{point.id}.json.tmp"
-    tmp.write_text(json.dumps(entry, indent=1, default=str))
-    tmp.replace(out / "points" / f"{point.id}.json")  # a point is finished once its JSON exists
+class Evaluator:
+    """Points of one system on a Dask client: pack once, then ``map`` batches of overrides."""
+
+    def __init__(self, system, client, options: dict, swapped_models=(), override_values=()):
+        self.client = client
+        self.job, blobs = shipping.pack(system, swapped_models, override_values)
+        self.blobs = blobs
+        self.options = dict(options)
+        self.options["record"] = record_list(self.job, blobs, self.options)
+        # one copy per worker, kept there for every task that names it
+        self.shipment = client.scatter((self.job, blobs), broadcast=True, hash=False)
+        self.columns = ["time", *self.options["record"]]
+
+    def workers(self) -> int:
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def run(self, points, on_result, chunk=None, in_flight=None):
+        """Run ``points`` = [(id, overrides)], calling ``on_result(result)`` as each finishes."""
+        from dask.distributed import as_completed
+
+        n_workers = self.workers()
+        chunk = chunk or chunk_size(len(points), n_workers)
+        window = in_flight or 3 * n_workers
+        batches = (points[i:i + chunk] for i in range(0, len(points), chunk))
+        running = as_completed()
+        pending = {}
+
+        def submit():
+            batch = next(batches, None)
+            if batch is not None:
+                future = self.client.submit(run_points, self.shipment, batch, self.options, pure=False)
+                pending[future] = batch
+                running.add(future)
+
+        for _ in range(window):
+            submit()
+        for future in running:
+            batch = pending.pop(future)
+            try:
+                results = future.result()
+            except Exception as exc:  # the worker itself died (a crash in native code, killed)
+                results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                            "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
+            del future
+            submit()
+            for result in results:
+                on_result(result)
+
+
+def row(point, swept, result) -> dict:
+    entry = {"point": point.id, **{k: point.values.get(k) for k in swept}, "status": result["status"],
+             "error": result.get("error", ""), "elapsed_s": round(result["elapsed_s"], 6),
+             "worker": str(result.get("worker"))}
+    entry.update(result.get("criteria", {}))
     return entry
 
 
-def load_points(out: Path) -> dict[str, dict]:
-    entries = {}
-    for path in sorted((Path(out) / "points").glob("*.json")):
-        entry = json.loads(path.read_text())
-        entries[entry["id"]] = entry
-    return entries
-
-
-def table(entries, swept) -> pd.DataFrame:
-    rows = []
-    for e in entries:
-        row = {"point": e["id"], **{k: e["values"].get(k) for k in swept}, "status": e["status"],
-               "error": e.get("error", "")}
-        row.update(e.get("criteria", {}))
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
 def write_table(out: Path, sweep: Sweep) -> pd.DataFrame:
-    done = load_points(out)
-    frame = table([done[p.id] for p in sweep.points if p.id in done], sweep.swept)
+    """criteria.parquet/.csv: every finished point, in the sweep's order."""
+    frame = sweep_store.read_points(out)
+    order = {p.id: k for k, p in enumerate(sweep.points)}
+    frame = frame[frame["point"].isin(order)]
+    frame = frame.iloc[frame["point"].map(order).argsort()].reset_index(drop=True)
     for suffix in ("parquet", "csv"):
         tmp = out / f".criteria.{suffix}.tmp"
         frame.to_parquet(tmp, index=False) if suffix == "parquet" else frame.to_csv(tmp, index=False)
@@ -133,49 +137,66 @@ def write_table(out: Path, sweep: Sweep) -> pd.DataFrame:
     return frame
 
 
+def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | None):
+    info = {"system": system.name, "system_file": str(source) if source else None,
+            "system_sha256": metadata.system_hash(system),
+            "sweep_file": str(sweep.source) if sweep.source else None, "swept": sweep.swept,
+            "options": evaluator.options if evaluator else dict(sweep.options), "n_points": len(sweep.points),
+            "points": [{"id": p.id, "values": p.values, "overrides": p.overrides} for p in sweep.points],
+            "versions": metadata.versions(), "command": sys.argv[:]}
+    if evaluator is not None:
+        info["fmus_sha256"] = {n: c["fmu"] for n, c in evaluator.job.components.items()}
+        info["models_sha256"] = evaluator.job.models
+        info["files_sha256"] = evaluator.job.files
+    tmp = out / ".sweep.json.tmp"
+    tmp.write_text(json.dumps(info, indent=1, default=str))
+    tmp.replace(out / "sweep.json")
+
+
 def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
-              retry_failed: bool = False, progress: bool = True, client=None) -> pd.DataFrame:
+              retry_failed: bool = False, progress: bool = True, client=None, chunk=None,
+              flush_points: int = 1000, flush_seconds: float = 10.0) -> pd.DataFrame:
     """Run the points not yet finished in ``out``; returns the criteria table of all points."""
     out = Path(out)
-    (out / "points").mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     system, source = prepare(system)
-    options = dict(sweep.options)
-    options["record"] = record_list(system, options)
-    done = load_points(out)
-    todo = [p for p in sweep.points
-            if p.id not in done or (retry_failed and done[p.id]["status"] != "ok")]
-    (out / "sweep.json").write_text(json.dumps({
-        "system": system.name, "system_file": str(source) if source else None,
-        "system_sha256": metadata.system_hash(system),
-        "sweep_file": str(sweep.source) if sweep.source else None, "swept": sweep.swept, "options": options,
-        "points": [{"id": p.id, "values": p.values, "overrides": p.overrides} for p in sweep.points],
-        "versions": metadata.versions(), "command": __import__("sys").argv[:]}, indent=1, default=str))
-    if todo:
-        _pre_export(system, sweep)
-        system_dict = to_dict(system)
-        own = client is None
-        cluster = None
-        if own:
-            client, cluster = _start_client(scheduler, workers)
-        try:
-            from dask.distributed import as_completed
+    done = sweep_store.finished(out)
+    todo = [p for p in sweep.points if p.id not in done or (retry_failed and done[p.id] != "ok")]
+    if not todo:
+        if not (out / "sweep.json").is_file():
+            _describe(out, system, source, sweep, None)
+        return write_table(out, sweep)
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = start_client(scheduler, workers)
+    try:
+        models = {str(v) for p in todo for k, v in p.overrides.items() if k.endswith(".model")}
+        values = {v for p in todo for v in p.overrides.values() if isinstance(v, str)}
+        evaluator = Evaluator(system, client, sweep.options, models, values)
+        _describe(out, system, source, sweep, evaluator)
+        writer = sweep_store.Writer(out, evaluator.options["record"], flush_points=flush_points,
+                                    flush_seconds=flush_seconds)
+        by_id = {p.id: p for p in todo}
+        failed = 0
+        with Bar(f"sweep {system.name} ({len(todo)} of {len(sweep.points)} points)", total=len(todo),
+                 unit="pt", enabled=progress) as bar:
+            def finished(result):
+                nonlocal failed
+                point = by_id[result["point"]]
+                writer.add(row(point, sweep.swept, result), result.get("signals"))
+                if result["status"] != "ok":
+                    failed += 1
+                    bar.note(f"{failed} failed")
+                bar.advance()
 
-            futures = {client.submit(run_point, system_dict, str(source) if source else None, p.overrides, options,
-                                     key=f"point-{p.id}", pure=False): p for p in todo}
-            with Bar(f"sweep {system.name} ({len(todo)} of {len(sweep.points)} points)", total=len(todo),
-                     unit="pt", enabled=progress) as bar:
-                for future in as_completed(futures):
-                    try:
-                        result = future.result()
-                    except Exception as exc:  # the worker itself died (a crash in native code, killed)
-                        result = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                                  "traceback": "", "elapsed_s": 0.0}
-                    _write_point(out, futures[future], result)
-                    write_table(out, sweep)
-                    bar.advance()
-        finally:
-            if own:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+            try:
+                evaluator.run([(p.id, p.overrides) for p in todo], finished, chunk=chunk)
+            finally:
+                writer.flush()  # what finished is kept, even when interrupted
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return write_table(out, sweep)

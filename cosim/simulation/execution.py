@@ -24,6 +24,7 @@ class Slave:
         self.can_interpolate = bool(cs.canInterpolateInputs)
         self.output_derivatives = (cs.maxOutputDerivativeOrder or 0) >= 1
         self.can_rollback = bool(cs.canGetAndSetFMUstate)
+        self.tolerance = tolerance
         self.fmu = open_instance(name, path, md, tolerance=tolerance)
         try:
             for key, value in parameters.items():
@@ -31,6 +32,12 @@ class Slave:
         except Exception:
             self.fmu.free()
             raise
+
+    def reset(self, parameters):
+        """fmi2Reset and the parameters set again: as new, with its library still loaded."""
+        self.fmu.reset(tolerance=self.tolerance)
+        for key, value in parameters.items():
+            self.fmu.set(key, value)
 
     def free(self):
         self.fmu.free()
@@ -155,6 +162,15 @@ class Execution:
             link.write(link.last)
         for slave in self.slaves.values():
             slave.fmu.exitInitializationMode()
+
+    def reset(self, parameters: dict[str, dict]):
+        """Back to the state ``create`` leaves, with new parameter values per component: every slave
+        reset (fmi2Reset) and initialized again. A sweep reuses loaded FMUs this way."""
+        for name, slave in self.slaves.items():
+            slave.reset(parameters.get(name, {}))
+        for link in self.links:
+            link.last, link.rate = 0.0, 0.0
+        self.initialize()
 
     def exchange(self, t, rates=True, simultaneous=False):
         """Move every value at time t; with rates, pass first-order derivatives too.

@@ -186,10 +186,10 @@ class FMI2Instance:
     def freeFMUState(self, state):
         return self._call("freeFMUstate", state)
 
-    def reset(self):
+    def reset(self, tolerance=None):
         """Back to the instantiated state, then into initialization mode again (for a new run)."""
         self._call("reset")
-        self._call("setupExperiment", startTime=0.0)
+        self._call("setupExperiment", tolerance=tolerance, startTime=0.0)
         self._call("enterInitializationMode")
         self.state = "initialization"
 

@@ -29,11 +29,12 @@ def default_record(resolved: ResolvedSystem) -> list[str]:
 def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorithms.Algorithm | str | None = None,
              stop_time: float | None = None, step_size: float | None = None, record=None,
              output_interval: float | None = None, fmu_dir=None, progress=None, fast=True,
-             external=None) -> pd.DataFrame:
+             external=None, execution: Execution | None = None) -> pd.DataFrame:
     """Run ``system`` and return a DataFrame with 'time' and one column per recorded '<component>.<variable>'.
 
     ``external`` maps "component.input" to a function of time returning (value, derivative): inputs
-    driven from Python (a test signal, say), applied before every exchange."""
+    driven from Python (a test signal, say), applied before every exchange. ``execution``: an
+    initialized Execution of ``system`` to run instead of a new one (the caller owns and frees it)."""
     if isinstance(system, (str, Path)):
         system = load_system(system)
     resolved = system if isinstance(system, ResolvedSystem) else resolve(system, fmu_dir)
@@ -57,7 +58,7 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
     probes = [resolved.port(k) for k in keys]
     n_out = n_steps // every + 1
     data = np.empty((n_out, len(keys)))
-    ex = Execution.create(resolved, tolerance=getattr(algorithm, "tolerance", None))
+    ex = execution or Execution.create(resolved, tolerance=getattr(algorithm, "tolerance", None))
     try:
         algorithm.prepare(ex)
         slaves = [ex.slaves[p.component] for p in probes]
@@ -104,7 +105,8 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
                 if n < n_steps:
                     algorithm.step(ex, n, t0)
     finally:
-        ex.free()
+        if execution is None:
+            ex.free()
     frame = pd.DataFrame(data, columns=keys)
     frame.insert(0, "time", t0 + np.arange(n_out) * every * h)
     return frame

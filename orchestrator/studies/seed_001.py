@@ -53,9 +53,9 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     values = {c: dict(zip(shown["variant"], shown[c])) for c in cols}
     images = [(figures.bars(values, out / "weighted_rms_bars.png", title="ISO 2631-1 weighted RMS, class B, 20 m/s").name,
                "weighted RMS at driver, middle, rear for each variant (% of baseline)")]
-    import pandas as pd
+    from ..sweep_store import point_frame
 
-    frames = {v: pd.read_parquet(out / "variants" / "points" / f"{pid}.parquet")
+    frames = {v: point_frame(out / "variants", pid)
               for v, pid in zip(table["variant"], table["point"]) if v in ("baseline", "stiffness -10%")}
     images.append((figures.psd(frames, ["body.driver.a", "body.middle.a", "body.rear.a"], out / "psd.png",
                                title="PSD of vertical acceleration").name,

@@ -1,0 +1,149 @@
+"""A sweep's points on a worker: loaded FMUs kept between points, reset with new parameters.
+
+Per worker process, one initialized Execution is kept per system structure (the set of FMUs a
+point runs; a corner swap is another structure). A point resets every FMU (fmi2Reset), sets the
+point's parameters and initializes again, so the libraries are loaded, the archives unpacked
+and the model descriptions read once per worker, not once per point. A point that fails drops
+its execution (its FMUs may be in an error state); the next point builds a new one."""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+from collections import OrderedDict
+
+import numpy as np
+
+from cosim.systems import ComponentSpec, ResolvedSystem, System
+from cosim.systems.resolve import _check_parameters, resolve
+
+from .overrides import OverrideError
+from .shipping import Job, local_value, model_fmu, unpack
+
+EVALUATION = "eval"  # the evaluation component of orchestrator.systems.vehicle_system
+KEEP = 4  # executions kept per worker (structures: a few corner variants)
+
+_systems: dict[str, System] = {}
+_executions: OrderedDict = OrderedDict()
+_descriptions: dict[str, object] = {}
+
+
+def point_system(base: System, job: Job, blobs, overrides: dict) -> System:
+    """The base system with a point's overrides: swaps (``comp.model``) first, then values."""
+    components = {n: ComponentSpec(n, c.fmu, c.model, dict(c.parameters), c.step_multiple)
+                  for n, c in base.components.items()}
+    for key, value in sorted(overrides.items(), key=lambda kv: not kv[0].endswith(".model")):
+        comp, _, var = key.partition(".")
+        spec = components.get(comp)
+        if spec is None:
+            raise OverrideError(f"override '{key}': no component named '{comp}' (components: {', '.join(components)})")
+        if var == "model":
+            if spec.model != value:
+                fmu = model_fmu(job, blobs, str(value))
+                names = _variable_names(str(fmu))
+                spec.model, spec.fmu = str(value), str(fmu)
+                spec.parameters = {k: v for k, v in spec.parameters.items() if k in names}
+        else:
+            spec.parameters[var] = local_value(job, blobs, value)
+    return System(base.name, components, base.connections, base.experiment, None, base.base_dir)
+
+
+def _variable_names(fmu: str) -> set:
+    if fmu not in _descriptions:
+        from fmpy import read_model_description
+
+        _descriptions[fmu] = {v.name for v in read_model_description(fmu).modelVariables}
+    return _descriptions[fmu]
+
+
+def _execution(system: System, algorithm):
+    """A reset execution of ``system`` (kept from an earlier point of the same structure) or a new one."""
+    from cosim.simulation.execution import Execution
+
+    key = (tuple((n, c.fmu, c.step_multiple) for n, c in system.components.items()),
+           getattr(algorithm, "tolerance", None))
+    cached = _executions.get(key)
+    if cached is not None:
+        template, ex = cached
+        _executions.move_to_end(key)
+        resolved = ResolvedSystem(system, template.fmus, template.descriptions, template.connections)
+        for name, spec in system.components.items():
+            _check_parameters(system, spec, template.descriptions[name])
+        try:
+            ex.reset({name: spec.parameters for name, spec in system.components.items()})
+        except Exception:
+            drop(key)
+            raise
+        return key, resolved, ex
+    resolved = resolve(system)
+    ex = Execution.create(resolved, tolerance=getattr(algorithm, "tolerance", None))
+    _executions[key] = (resolved, ex)
+    while len(_executions) > KEEP:
+        drop(next(iter(_executions)))
+    return key, resolved, ex
+
+
+def drop(key) -> None:
+    entry = _executions.pop(key, None)
+    if entry is not None:
+        entry[1].free()
+
+
+def criteria(keys: list[str], data: np.ndarray) -> dict:
+    """The evaluation FMU's outputs at the end (its criteria over the whole record); RMS and
+    peak of every other recorded signal."""
+    out = {}
+    prefix = EVALUATION + "."
+    for j, key in enumerate(keys):
+        column = data[:, j]
+        if key.startswith(prefix):
+            out[key[len(prefix):]] = float(column[-1])
+        else:
+            out[f"{key}.rms"] = float(np.sqrt(np.mean(column ** 2)))
+            out[f"{key}.peak"] = float(np.max(np.abs(column)))
+    return out
+
+
+def run_point(base: System, job: Job, blobs, point_id: str, overrides: dict, options: dict) -> dict:
+    """One point; never raises, so one bad point cannot stop the sweep."""
+    from cosim.simulation import algorithms
+    from cosim.simulation.simulate import simulate
+
+    t0 = time.perf_counter()
+    key = None
+    try:
+        system = point_system(base, job, blobs, overrides)
+        exp = system.experiment
+        h = options.get("step_size") or exp.step_size
+        algorithm = algorithms.make(options.get("algorithm") or exp.algorithm, h, exp.extrapolate, exp.tolerance)
+        key, resolved, ex = _execution(system, algorithm)
+        record = options["record"]
+        frame = simulate(resolved, algorithm=algorithm, stop_time=options.get("stop_time") or exp.stop_time,
+                         record=record, output_interval=options.get("output_interval") or exp.output_interval,
+                         execution=ex)
+        data = frame.to_numpy()
+        return {"point": point_id, "status": "ok", "criteria": criteria(record, data[:, 1:]), "signals": data,
+                "elapsed_s": time.perf_counter() - t0, "worker": os.getpid()}
+    except Exception as exc:  # recorded with the point; the sweep goes on
+        if key is not None:
+            drop(key)
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return {"point": point_id, "status": "failed", "error": f"{type(exc).__name__}: {message}",
+                "traceback": traceback.format_exc(), "elapsed_s": time.perf_counter() - t0, "worker": os.getpid()}
+
+
+def run_points(shipment, points: list, options: dict) -> list[dict]:
+    """A task: several points ``[(id, overrides), ...]`` of one job, in order."""
+    job, blobs = shipment
+    base = _systems.get(job.key)
+    if base is None:
+        base = _systems[job.key] = unpack(job, blobs)
+    return [run_point(base, job, blobs, pid, over, options) for pid, over in points]
+
+
+def clear() -> None:
+    """Free every kept execution (tests; a worker frees them when its process ends)."""
+    while _executions:
+        drop(next(iter(_executions)))
+    _systems.clear()
