@@ -1,15 +1,19 @@
 """`cosim sweep` on a real Dask LocalCluster with 2 workers: a corner swap as a dimension, one
-bad point per corner recorded with its error while the others finish, resume without recomputing."""
+bad point per corner recorded with its error while the others finish, resume without recomputing,
+the results as one Parquet dataset; progress lines without a terminal; reset FMUs give the
+results of fresh ones."""
 
 from __future__ import annotations
 
-import json
+import io
 
+import numpy as np
 import pandas as pd
+import pyarrow.dataset as ds
 import pytest
 from test_orchestrator_cli import ROOT, cosim
 
-from orchestrator import sweep_file
+from orchestrator import progress, run, sweep, sweep_file, sweep_store
 
 SWEEP = """
 [sweep]
@@ -44,8 +48,9 @@ def test_a_failed_point_is_recorded_and_the_others_complete(swept):
     ok = table[table["status"] == "ok"]
     assert len(ok) == 4 and (ok["tire.dynamic.rms"] > 0).all()
     assert pd.read_parquet(folder / "out" / "criteria.parquet").shape == table.shape
-    for point in ok["point"]:
-        assert "body.body.a" in pd.read_parquet(folder / "out" / "points" / f"{point}.parquet")
+    signals = sweep_store.read_signals(folder / "out")
+    assert set(signals["point"]) == set(ok["point"])  # a failed point has no signals
+    assert (signals.groupby("point").size() == 1001).all() and "body.body.a" in signals
 
 
 def test_the_swapped_corner_changes_the_result(swept):
@@ -55,21 +60,75 @@ def test_the_swapped_corner_changes_the_result(swept):
     assert by[("3M", 800.0)] < by[("2M", 800.0)]  # seed 002: the split carrier lowers the tire load
 
 
-def test_a_resumed_sweep_computes_only_the_missing_points(swept):
+def test_the_results_are_one_parquet_dataset_of_parts_not_files_per_point(swept):
     folder, _ = swept
-    points = folder / "out" / "points"
-    plan = sweep_file.read(folder / "sweep.toml")
-    lost = next(p.id for p in plan.points if p.values["car.d_bw"] == 1300.0)
-    (points / f"{lost}.json").unlink()  # as if the sweep had been interrupted before this point
-    before = {p.name: p.stat().st_mtime_ns for p in points.glob("*.json")}
-    res = cosim("sweep", ROOT / "systems" / "lev_quarter.toml", folder / "sweep.toml", "-o", folder / "out",
-                "--workers", "2")
-    assert res.returncode == 3, res.stderr
-    after = {p.name: p.stat().st_mtime_ns for p in points.glob("*.json")}
-    assert set(after) == set(before) | {f"{lost}.json"}
-    assert all(after[name] == t for name, t in before.items())  # finished points not recomputed
-    assert json.loads((points / f"{lost}.json").read_text())["status"] == "ok"
-    assert len(pd.read_csv(folder / "out" / "criteria.csv")) == 6
+    out = folder / "out"
+    assert {p.name for p in out.iterdir()} - {"report"} == {"criteria.csv", "criteria.parquet", "points", "signals",
+                                                            "sweep.json"}
+    assert all(p.name.startswith("part-") for kind in ("points", "signals") for p in (out / kind).iterdir())
+    points = ds.dataset(out / "points", format="parquet").to_table().to_pandas()
+    signals = ds.dataset(out / "signals", format="parquet").to_table().to_pandas()
+    assert len(sweep_store.parts(out, "points")) == 1 and len(points) == 6  # one part holds all six points
+    assert len(signals) == 4 * 1001 and set(signals.columns) >= {"point", "time", "body.body.a", "eval.body.rms"}
+    table = pd.read_parquet(out / "criteria.parquet").set_index("point")
+    for pid, rows in signals.groupby("point"):  # the criteria are the signals' last values and RMS
+        assert table.loc[pid, "body.rms"] == rows["eval.body.rms"].iloc[-1]
+        assert table.loc[pid, "body.body.a.rms"] == pytest.approx(np.sqrt(np.mean(rows["body.body.a"] ** 2)), rel=1e-12)
+
+
+RESUME = {"sweep": {"mode": "list", "stop_time": 0.2, "record": ["body.body.a"]},
+          "parameters": {"car.d_bw": [700.0 + 100.0 * k for k in range(6)]}}
+
+
+def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path):
+    """A client that died after writing two parts of two points: the rerun computes the last two only."""
+    from dask.distributed import Client, LocalCluster
+
+    plan = sweep_file.expand(RESUME)
+    system = ROOT / "systems" / "lev_quarter.toml"
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None, host="127.0.0.1") as cluster, \
+            Client(cluster) as client:
+        whole = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2,
+                                flush_points=2)
+        assert len(sweep_store.parts(tmp_path / "a", "points")) == 3
+        for kind in ("points", "signals"):  # the last batch never reached the disk
+            sweep_store.parts(tmp_path / "a", kind)[-1].unlink()
+        kept = {p.name: p.stat().st_mtime_ns for p in sweep_store.parts(tmp_path / "a", "points")}
+        lost = set(whole["point"]) - set(sweep_store.finished(tmp_path / "a"))
+        assert len(lost) == 2
+        again = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2)
+    parts = sweep_store.parts(tmp_path / "a", "points")
+    assert {p.name: p.stat().st_mtime_ns for p in parts[:-1]} == kept  # finished parts untouched
+    assert set(pd.read_parquet(parts[-1])["point"]) == lost  # the new part: exactly the lost points
+    assert list(again["point"]) == [p.id for p in plan.points] and (again["status"] == "ok").all()
+    pd.testing.assert_frame_equal(again.drop(columns=["elapsed_s", "worker"]),
+                                  whole.drop(columns=["elapsed_s", "worker"]))
+
+
+def test_reset_fmus_give_the_results_of_fresh_ones(tmp_path):
+    """Points on one worker in a row (FMUs reset between them) equal `cosim run` of each point."""
+    plan = sweep_file.expand(RESUME)
+    system = ROOT / "systems" / "lev_quarter.toml"
+    table = sweep.run_sweep(system, plan, tmp_path / "s", workers=1, progress=False)
+    signals = sweep_store.read_signals(tmp_path / "s")
+    assert (table["status"] == "ok").all()
+    for point in (plan.points[0], plan.points[-1]):
+        fresh = run.run(system, overrides=point.overrides, stop_time=0.2, progress=False,
+                        record=list(signals.columns[2:])).frame
+        mine = signals[signals["point"] == point.id].drop(columns="point").reset_index(drop=True)
+        pd.testing.assert_frame_equal(mine, fresh[mine.columns], check_exact=True)
+
+
+def test_progress_without_a_terminal_is_a_line_every_few_seconds(monkeypatch):
+    clock = iter(float(t) for t in [0, *range(1, 31), 30])
+    monkeypatch.setattr(progress.time, "monotonic", lambda: next(clock))
+    stream = io.StringIO()
+    with progress.Bar("sweep", total=30, unit="pt", stream=stream, interval=5.0) as bar:
+        for _ in range(30):  # one point per second
+            bar.advance()
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 7, lines  # at 5, 10, ... 30 s and the closing line
+    assert lines[0].startswith("sweep: 5/30 pt (17 %), 1 pt/s") and lines[-1].startswith("sweep: 30/30 pt (100 %)")
 
 
 def test_report_of_a_sweep(swept):
