@@ -1,0 +1,177 @@
+"""`cosim sweep --scheduler` against a real cluster: a `dask scheduler` and two `dask worker`
+processes, each in its own working directory with its own HOME and TMPDIR, no C compiler on
+their PATH, and a system whose FMUs and measured road exist only in a client-side temporary
+folder (deleted as soon as the client has packed them). Every point succeeds and the results
+equal `cosim run` of each point on the client bit for bit."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import fmus
+from cosim import export
+from orchestrator import cli, run, shipping, sweep_file, sweep_store
+
+BIN = Path(sys.executable).parent
+SWEEP = """
+[sweep]
+mode = "grid"
+stop_time = 1.0
+output_interval = 0.01
+record = ["body.body.a", "tire.tire.F"]
+[parameters]
+"car.d_bw" = [800.0, 1300.0, 1800.0]
+[variants.corner]
+2M = {}
+3M = { "car.model" = "SplitCarrier", "car.m_b" = 189.0, "car.m_w" = 23.0, "car.m_a" = 11.0, "car.k" = 1.0, "car.c_t" = 120000.0, "car.d_aw" = 150.0, "body.m" = 189.0, "tire.F_static" = 2186.88295, "eval.F_static" = 2186.88295 }
+"""
+
+
+def client_system(folder: Path) -> Path:
+    """The LEV quarter car with FMU files in ``folder`` and a measured road (CSV) there too."""
+    fmu_dir = folder / "fmus"
+    for model in ("QuarterBody", "QuarterCar", "Tire", "Road", "EvaluationQuarter"):
+        export(fmus.get(model), fmu_dir)
+    x = np.linspace(0.0, 100.0, 2001)
+    rng = np.random.default_rng(3)
+    left = 0.01 * np.sin(2 * np.pi * x / 7.0) + 0.002 * np.convolve(rng.standard_normal(x.size), np.ones(9) / 9, "same")
+    road = folder / "measured_road.csv"
+    pd.DataFrame({"distance": x, "left": left, "right": left[::-1]}).to_csv(road, index=False)
+    text = (Path(__file__).resolve().parent.parent / "systems" / "lev_quarter.toml").read_text()
+    for comp, model in (("body", "QuarterBody"), ("car", "QuarterCar"), ("tire", "Tire"), ("road", "Road"),
+                        ("eval", "EvaluationQuarter")):
+        text = text.replace(f'[components.{comp}]\nmodel = "{model}"', f'[components.{comp}]\nfmu = "fmus/{model}.fmu"')
+    text = text.replace('profile = "iso8608"', f'profile = "measured"\n"measured.file" = "{road}"')
+    path = folder / "system.toml"
+    path.write_text(text)
+    return path
+
+
+def _start(args, home: Path, log: Path):
+    (home / "home").mkdir(parents=True, exist_ok=True)
+    (home / "tmp").mkdir(exist_ok=True)
+    env = {"HOME": str(home / "home"), "TMPDIR": str(home / "tmp"), "PATH": str(BIN), "CC": "no-compiler-here",
+           "LANG": "C.UTF-8"}
+    return subprocess.Popen([str(BIN / args[0]), *args[1:]], cwd=home, env=env, stdout=log.open("w"),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cluster")
+    procs = []
+    try:
+        (root / "scheduler").mkdir()
+        procs.append(_start(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                             "--scheduler-file", str(root / "scheduler" / "scheduler.json")],
+                            root / "scheduler", root / "scheduler.log"))
+        file = root / "scheduler" / "scheduler.json"
+        deadline = time.monotonic() + 30
+        while not file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(file.read_text())["address"]
+        for k in (1, 2):
+            folder = root / f"worker{k}"
+            folder.mkdir()
+            procs.append(_start(["dask", "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                 "--nworkers", "1", "--no-dashboard", "--local-directory", str(folder / "tmp")],
+                                folder, root / f"worker{k}.log"))
+        from dask.distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, root
+    finally:
+        for proc in procs:  # what this fixture started, by process group
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+@pytest.fixture(scope="module")
+def swept(cluster, tmp_path_factory, monkeypatch_module):
+    address, root = cluster
+    client_dir = tmp_path_factory.mktemp("client")
+    system = client_system(client_dir)
+    (client_dir / "sweep.toml").write_text(SWEEP)
+    plan = sweep_file.read(client_dir / "sweep.toml")
+    fresh = {p.id: run.run(system, overrides=p.overrides, stop_time=1.0, output_interval=0.01, progress=False)
+             for p in plan.points}
+    packed = {}
+    original = shipping.pack
+
+    def pack_then_delete(*args, **kwargs):
+        job, blobs = original(*args, **kwargs)
+        packed["job"] = job
+        for path in [*(client_dir / "fmus").iterdir(), client_dir / "measured_road.csv"]:
+            path.unlink()  # from here on only the shipped copies exist
+        return job, blobs
+
+    monkeypatch_module.setattr(shipping, "pack", pack_then_delete)
+    out = tmp_path_factory.mktemp("results") / "sweep"
+    code = cli.main(["sweep", str(system), str(client_dir / "sweep.toml"), "-o", str(out), "--scheduler", address])
+    return code, out, plan, fresh, packed["job"], root, client_dir
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def test_every_point_succeeds_on_the_cluster(swept):
+    code, out, plan, *_ = swept
+    table = pd.read_csv(out / "criteria.csv")
+    assert code == 0, table[["point", "error"]]
+    assert len(table) == 6 and (table["status"] == "ok").all()
+    assert table["worker"].nunique() == 2  # both workers took points
+
+
+def test_cluster_results_equal_a_local_run_bit_for_bit(swept):
+    _, out, plan, fresh, *_ = swept
+    signals = sweep_store.read_signals(out)
+    table = pd.read_parquet(out / "criteria.parquet").set_index("point")
+    for point in plan.points:
+        mine = signals[signals["point"] == point.id].drop(columns="point").reset_index(drop=True)
+        local = fresh[point.id].frame[mine.columns]
+        assert len(mine) == 101
+        pd.testing.assert_frame_equal(mine, local, check_exact=True)
+        crit = {k: v for k, v in fresh[point.id].criteria.items() if k in table.columns}
+        assert {"body.rms", "body.weighted_rms", "tire.dynamic.rms"} <= set(crit)
+        assert all(table.loc[point.id, k] == v for k, v in crit.items())
+
+
+def test_the_measured_road_is_what_the_workers_ran(swept):
+    """The shipped CSV reached the road: the recorded tire force moves (a flat road would not)."""
+    _, out, *_ = swept
+    signals = sweep_store.read_signals(out)
+    assert signals.groupby("point")["tire.tire.F"].std().min() > 10.0  # N
+
+
+def test_the_workers_got_everything_by_hash_and_built_nothing(swept):
+    _, _, _, _, job, root, client_dir = swept
+    assert str(client_dir / "fmus") not in repr(job)  # FMUs travel by hash only
+    wanted = {c["fmu"] for c in job.components.values()} | {job.models["SplitCarrier"]}
+    for k in (1, 2):
+        folder = root / f"worker{k}"
+        cached = {p.name.split(".")[0] for p in folder.rglob("cosim-shipped/*")}
+        assert wanted <= cached
+        assert not (folder / "home" / ".cache" / "cosim" / "fmus").exists()  # no export on a worker
