@@ -169,9 +169,13 @@ def test_the_measured_road_is_what_the_workers_ran(swept):
 def test_the_workers_got_everything_by_hash_and_built_nothing(swept):
     _, _, _, _, job, root, client_dir = swept
     assert str(client_dir / "fmus") not in repr(job)  # FMUs travel by hash only
-    wanted = {c["fmu"] for c in job.components.values()} | {job.models["SplitCarrier"]}
+    system = {c["fmu"] for c in job.components.values()}
+    swapped = job.models["SplitCarrier"]
+    seen = set()
     for k in (1, 2):
         folder = root / f"worker{k}"
         cached = {p.name.split(".")[0] for p in folder.rglob("cosim-shipped/*")}
-        assert wanted <= cached
+        assert system <= cached  # each worker wrote the system's FMUs into its own cache
+        seen |= cached
         assert not (folder / "home" / ".cache" / "cosim" / "fmus").exists()  # no export on a worker
+    assert swapped in seen  # the swapped-in corner, where a 3M point ran
