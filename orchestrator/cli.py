@@ -15,6 +15,7 @@ EXAMPLES = {
     "run": "cosim run systems/quarter_car.toml --stop-time 2 -p car.d_bw=2000 -o results/run.parquet",
     "sweep": "cosim sweep systems/lev_quarter.toml systems/lev_corner_sweep.toml -o results/sweep --workers 2",
     "report": "cosim report results/sweep",
+    "optimize": "cosim optimize systems/lev_quarter.toml systems/lev_split_carrier_optimize.toml -o results/lev_optimize",
     "leaf": "cosim leaf van-front --rate 136.7",
 }
 
@@ -129,6 +130,23 @@ def _sweep(args):
     return 3 if len(failed) else 0
 
 
+def _optimize(args):
+    from orchestrator import optimize, optimize_file
+
+    problem = optimize_file.read(args.optimization)
+    if not Path(args.system).exists():
+        raise SystemExit(f"cosim: {args.system}: no such system file")
+    res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=args.scheduler)
+    at = ", ".join(f"{k} = {v:.6g}" for k, v in res.x.items())
+    print(f"{args.output}: {problem.objective} = {res.row[problem.objective]:.6g} at {at} "
+          f"({'feasible' if res.feasible else 'INFEASIBLE'}, {'converged' if res.converged else 'NOT converged'}, "
+          f"{res.evaluations} points, {res.generations} generations); report in {Path(args.output) / 'index.html'}")
+    if res.grid_best is not None:
+        print(f"  best of the {problem.grid}-per-parameter grid: {problem.objective} = "
+              f"{res.grid_best[problem.objective]:.6g}")
+    return 0 if res.converged and res.feasible else 3
+
+
 def _report(args):
     from orchestrator import report
 
@@ -221,6 +239,15 @@ def build_parser():
     w.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
     w.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     w.add_argument("--retry-failed", action="store_true", help="rerun points that failed before")
+    op = command("optimize", _optimize, "minimize a criterion over bounded parameters (differential evolution "
+                 "on Dask); exit 3 if not converged or infeasible")
+    op.add_argument("system", help="system file")
+    op.add_argument("optimization", help="optimization file (TOML: [optimize], [parameters], [fixed], "
+                    "[constraints], [reference])")
+    op.add_argument("-o", "--output", default="results/optimize", help="results folder (default results/optimize); "
+                    "rerun to resume: evaluated points are kept")
+    op.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
+    op.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     rp = command("report", _report, "plots (PNG) and an HTML page of a run's results or a sweep folder")
     rp.add_argument("results", help="a run's .parquet/.csv or a sweep folder")
     rp.add_argument("-o", "--output", help="report folder (default: beside the results)")

@@ -1,0 +1,107 @@
+"""The report of an optimization: convergence and design-space PNGs, the optimum as a table, a page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import figures  # noqa: F401  (selects the file-only matplotlib backend)
+from .report import page
+
+
+def optimum_table(problem, outcome) -> pd.DataFrame:
+    """What was chosen and what it gives, beside the reference point and the best grid point."""
+    rows = []
+    columns = {"optimum": outcome.row, "reference": outcome.reference, "best of grid": outcome.grid_best}
+    names = [*problem.bounds, problem.objective, *[c for c in problem.constraints if c != problem.objective]]
+    for name in names:
+        entry = {"quantity": name}
+        if name in problem.bounds:
+            lo, hi = problem.bounds[name]
+            entry["role"] = f"parameter in [{lo:g}, {hi:g}]"
+        elif name == problem.objective:
+            entry["role"] = "objective (minimized)"
+        else:
+            lo, hi = problem.constraints[name]
+            entry["role"] = "constraint " + " and ".join(
+                f"{side} {bound if isinstance(bound, str) else f'{bound:g}'}"
+                for side, bound in ((">=", lo), ("<=", hi)) if bound is not None)
+        for label, source in columns.items():
+            if source is not None:
+                value = source.get(name)
+                entry[label] = float(value) if value is not None else np.nan
+        rows.append(entry)
+    return pd.DataFrame(rows)
+
+
+def convergence_figure(problem, outcome, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    history = outcome.history
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    column = f"best_feasible_{problem.objective}"
+    ax.plot(history["generation"], history[column], "o-", label=f"best feasible {problem.objective}")
+    ax.plot(history["generation"], history["population_median_fitness"].clip(upper=history[column].max() * 1.5),
+            ".--", color="0.5", label="population median fitness (clipped)")
+    if outcome.grid_best is not None:
+        ax.axhline(outcome.grid_best[problem.objective], color="C3", lw=1,
+                   label=f"best of the {problem.grid}-per-parameter grid")
+    if outcome.reference is not None:
+        ax.axhline(outcome.reference[problem.objective], color="C2", lw=1, ls=":", label="reference point")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(problem.objective)
+    ax.set_title(f"differential evolution: {outcome.evaluations} points, {outcome.generations} generations")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return figures._save(fig, path)
+
+
+def design_space_figure(problem, outcome, path: Path) -> Path | None:
+    """Every evaluated point in the plane of the first two parameters, coloured by the objective."""
+    import matplotlib.pyplot as plt
+
+    names = list(problem.bounds)
+    if len(names) < 2:
+        return None
+    table = outcome.table[outcome.table["status"] == "ok"]
+    x, y = names[:2]
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    evo = table[table["role"] == "evolution"]
+    feasible = evo[evo["feasible"]]
+    sc = ax.scatter(feasible[x], feasible[y], c=feasible[problem.objective], s=18, cmap="viridis",
+                    label="feasible")
+    infeasible = evo[~evo["feasible"]]
+    ax.scatter(infeasible[x], infeasible[y], s=14, marker="x", color="0.6", label="infeasible")
+    grid = table[table["role"] == "grid"]
+    if len(grid):
+        ax.scatter(grid[x], grid[y], s=40, facecolors="none", edgecolors="C3", label="grid")
+    ax.plot(outcome.x[x], outcome.x[y], "*", ms=16, color="C1", markeredgecolor="k", label="optimum")
+    fig.colorbar(sc, ax=ax, label=problem.objective)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("evaluated points")
+    return figures._save(fig, path)
+
+
+def write(out: Path, problem, outcome) -> Path:
+    out = Path(out)
+    table = optimum_table(problem, outcome)
+    table.to_csv(out / "optimum.csv", index=False)
+    outcome.history.to_csv(out / "history.csv", index=False)
+    outcome.table.to_csv(out / "criteria.csv", index=False)
+    outcome.table.to_parquet(out / "criteria.parquet", index=False)
+    images = [(convergence_figure(problem, outcome, out / "convergence.png").name,
+               "best feasible objective per generation")]
+    space = design_space_figure(problem, outcome, out / "design_space.png")
+    if space is not None:
+        images.append((space.name, "every evaluated point; the star is the optimum"))
+    verdict = (f"{'converged' if outcome.converged else 'NOT converged'} ({outcome.message}); optimum "
+               f"{'feasible' if outcome.feasible else 'INFEASIBLE'}; {outcome.evaluations} points simulated "
+               f"over {outcome.generations} generations")
+    summary = pd.DataFrame({"result": [verdict]})
+    return page(out, f"Optimization: minimize {problem.objective}", images,
+                {"x": outcome.x, "fitness": outcome.fitness},
+                [("Result", summary), ("Optimum", table), ("Convergence", outcome.history)])
