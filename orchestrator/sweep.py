@@ -119,6 +119,7 @@ class Evaluator:
 def row(point, swept, result) -> dict:
     entry = {"point": point.id, **{k: point.values.get(k) for k in swept}, "status": result["status"],
              "error": result.get("error", ""), "elapsed_s": round(result["elapsed_s"], 6),
+             "simulate_s": round(result.get("simulate_s", 0.0), 6),
              "worker": str(result.get("worker"))}
     entry.update(result.get("criteria", {}))
     return entry
@@ -155,8 +156,11 @@ def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | No
 
 def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
               retry_failed: bool = False, progress: bool = True, client=None, chunk=None,
-              flush_points: int = 1000, flush_seconds: float = 10.0) -> pd.DataFrame:
-    """Run the points not yet finished in ``out``; returns the criteria table of all points."""
+              flush_points: int = 1000, flush_seconds: float = 10.0, stats: dict | None = None) -> pd.DataFrame:
+    """Run the points not yet finished in ``out``; returns the criteria table of all points.
+
+    ``stats``, when given, receives the client's own cost: ``points``, ``bookkeeping_s`` (time in
+    writing and counting finished points), ``pack_s`` (export, hashing, scatter) and ``run_s``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     system, source = prepare(system)
@@ -173,27 +177,37 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
     try:
         models = {str(v) for p in todo for k, v in p.overrides.items() if k.endswith(".model")}
         values = {v for p in todo for v in p.overrides.values() if isinstance(v, str)}
+        t_pack = time.perf_counter()
         evaluator = Evaluator(system, client, sweep.options, models, values)
+        t_pack = time.perf_counter() - t_pack
         _describe(out, system, source, sweep, evaluator)
         writer = sweep_store.Writer(out, evaluator.options["record"], flush_points=flush_points,
                                     flush_seconds=flush_seconds)
         by_id = {p.id: p for p in todo}
-        failed = 0
+        failed, bookkeeping = 0, 0.0
+        t_run = time.perf_counter()
         with Bar(f"sweep {system.name} ({len(todo)} of {len(sweep.points)} points)", total=len(todo),
                  unit="pt", enabled=progress) as bar:
             def finished(result):
-                nonlocal failed
+                nonlocal failed, bookkeeping
+                t0 = time.perf_counter()
                 point = by_id[result["point"]]
                 writer.add(row(point, sweep.swept, result), result.get("signals"))
                 if result["status"] != "ok":
                     failed += 1
                     bar.note(f"{failed} failed")
                 bar.advance()
+                bookkeeping += time.perf_counter() - t0
 
             try:
                 evaluator.run([(p.id, p.overrides) for p in todo], finished, chunk=chunk)
             finally:
+                t0 = time.perf_counter()
                 writer.flush()  # what finished is kept, even when interrupted
+                bookkeeping += time.perf_counter() - t0
+        if stats is not None:
+            stats.update(points=len(todo), bookkeeping_s=bookkeeping, pack_s=t_pack,
+                         run_s=time.perf_counter() - t_run)
     finally:
         if own:
             client.close()

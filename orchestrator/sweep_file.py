@@ -24,6 +24,7 @@ import itertools
 import json
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -44,9 +45,10 @@ class Point:
     values: dict  # what a person reads in the table: swept parameter -> value, dimension -> variant name
     overrides: dict  # what the run applies: "comp.var" -> value
 
-    @property
+    @cached_property
     def id(self) -> str:
-        """Stable across runs of the same sweep, so a resumed sweep finds finished points."""
+        """Stable across runs of the same sweep, so a resumed sweep finds finished points (computed once:
+        a point's overrides do not change after it is made)."""
         text = json.dumps(self.overrides, sort_keys=True, default=str)
         return hashlib.sha1(text.encode()).hexdigest()[:12]
 

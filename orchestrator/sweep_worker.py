@@ -119,12 +119,14 @@ def run_point(base: System, job: Job, blobs, point_id: str, overrides: dict, opt
         algorithm = algorithms.make(options.get("algorithm") or exp.algorithm, h, exp.extrapolate, exp.tolerance)
         key, resolved, ex = _execution(system, algorithm)
         record = options["record"]
+        t_sim = time.perf_counter()
         frame = simulate(resolved, algorithm=algorithm, stop_time=options.get("stop_time") or exp.stop_time,
                          record=record, output_interval=options.get("output_interval") or exp.output_interval,
                          execution=ex)
+        t_sim = time.perf_counter() - t_sim
         data = frame.to_numpy()
         return {"point": point_id, "status": "ok", "criteria": criteria(record, data[:, 1:]), "signals": data,
-                "elapsed_s": time.perf_counter() - t0, "worker": os.getpid()}
+                "elapsed_s": time.perf_counter() - t0, "simulate_s": t_sim, "worker": os.getpid()}
     except Exception as exc:  # recorded with the point; the sweep goes on
         if key is not None:
             drop(key)

@@ -101,8 +101,8 @@ def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in parts[:-1]} == kept  # finished parts untouched
     assert set(pd.read_parquet(parts[-1])["point"]) == lost  # the new part: exactly the lost points
     assert list(again["point"]) == [p.id for p in plan.points] and (again["status"] == "ok").all()
-    pd.testing.assert_frame_equal(again.drop(columns=["elapsed_s", "worker"]),
-                                  whole.drop(columns=["elapsed_s", "worker"]))
+    pd.testing.assert_frame_equal(again.drop(columns=["elapsed_s", "simulate_s", "worker"]),
+                                  whole.drop(columns=["elapsed_s", "simulate_s", "worker"]))
 
 
 def test_reset_fmus_give_the_results_of_fresh_ones(tmp_path):
