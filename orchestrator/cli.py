@@ -134,8 +134,6 @@ def _optimize(args):
     from orchestrator import optimize, optimize_file
 
     problem = optimize_file.read(args.optimization)
-    if not Path(args.system).exists():
-        raise SystemExit(f"cosim: {args.system}: no such system file")
     res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=args.scheduler)
     at = ", ".join(f"{k} = {v:.6g}" for k, v in res.x.items())
     print(f"{args.output}: {problem.objective} = {res.row[problem.objective]:.6g} at {at} "

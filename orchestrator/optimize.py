@@ -231,9 +231,9 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
     """Run the optimization into ``out`` (resumes there) and write its tables, figures and page."""
     from . import optimize_report
 
+    system, source = prepare(system)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    system, source = prepare(system)
     own = client is None
     cluster = None
     if own:

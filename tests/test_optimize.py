@@ -108,3 +108,8 @@ def test_bad_optimization_files_are_named(tmp_path, text, message):
     res = cosim("optimize", SYSTEM, tmp_path / "o.toml", "-o", tmp_path / "out")
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert str(tmp_path / "o.toml") in res.stderr
+
+
+def test_a_missing_system_file_is_named(tmp_path):
+    res = cosim("optimize", tmp_path / "nope.toml", ROOT / "systems" / "lev_split_carrier_optimize.toml")
+    assert res.returncode == 2 and "nope.toml: no such system file" in res.stderr, res.stderr
