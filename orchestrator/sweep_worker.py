@@ -62,6 +62,7 @@ def _execution(system: System, algorithm):
     from cosim.simulation.execution import Execution
 
     key = (tuple((n, c.fmu, c.step_multiple) for n, c in system.components.items()),
+           tuple((c.start, c.end, c.factor, c.offset) for c in system.connections),
            getattr(algorithm, "tolerance", None))
     cached = _executions.get(key)
     if cached is not None:
