@@ -75,7 +75,7 @@ def sweep_report(folder: Path, out: Path) -> Path:
     swept = info.get("swept", [])
     out.mkdir(parents=True, exist_ok=True)
     ok = table[table["status"] == "ok"]
-    numeric = [c for c in ok.columns if c not in swept + ["point", "status", "error"]
+    numeric = [c for c in ok.columns if c not in swept + ["point", "status", "error", "elapsed_s", "simulate_s", "worker"]
                and pd.api.types.is_numeric_dtype(ok[c])]
     headline = [c for c in ("K_ges", "body.rms", "body.weighted_rms", "tire.dynamic.rms", "driver.weighted_rms",
                             "middle.weighted_rms", "rear.weighted_rms", "tire.dynamic_rms") if c in numeric] or numeric[:4]

@@ -121,6 +121,8 @@ def row(point, swept, result) -> dict:
              "error": result.get("error", ""), "elapsed_s": round(result["elapsed_s"], 6),
              "simulate_s": round(result.get("simulate_s", 0.0), 6),
              "worker": str(result.get("worker"))}
+    if result["status"] != "ok":
+        entry["traceback"] = result.get("traceback", "")
     entry.update(result.get("criteria", {}))
     return entry
 
