@@ -113,7 +113,7 @@ def test_reset_fmus_give_the_results_of_fresh_ones(tmp_path):
     system = ROOT / "systems" / "lev_quarter.toml"
     table = sweep.run_sweep(system, plan, tmp_path / "s", workers=1, progress=False)
     signals = sweep_store.read_signals(tmp_path / "s")
-    assert (table["status"] == "ok").all()
+    assert (table["status"] == "ok").all(), table[["point", "status", "error"]].to_string()
     for point in (plan.points[0], plan.points[-1]):
         fresh = run.run(system, overrides=point.overrides, stop_time=0.2, progress=False,
                         record=list(signals.columns[2:])).frame
