@@ -39,3 +39,11 @@ class FMUTerminated(FMUError):
     def __init__(self, message: str, component: str = "", time: float = float("nan")):
         super().__init__(message)
         self.component, self.time = component, time
+
+
+class LinearizationError(CosimError):
+    """A system cannot be linearized as asked: an unknown input or output, an operating point that is not one."""
+
+
+class SwitchNearWarning(CosimError, UserWarning):
+    """A switch (event indicator) sits near the operating point: the linear model holds only on one side of it."""

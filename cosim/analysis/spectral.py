@@ -1,0 +1,98 @@
+"""RMS and PSD of a linear system's outputs on a random road, from |H(f)|^2 and the road spectrum.
+
+The road channels of the system are its wheels (FL, FR, RL, RR: the last part of the channel
+name, e.g. ``road.FL``; a single channel is one front-left wheel, the quarter car).  The
+left and right front heights have the cross-spectral matrix G(f) [[1, rho], [rho, 1]]
+(road_spectrum.py); the rear wheels see the same heights a wheelbase / speed later, e^{-j w tau}.
+So with P = H T (T the 4 x 2 map from the two front tracks to the wheels) every output has
+
+    S_y(f) = G(f) (|P_L|^2 + |P_R|^2 + 2 rho Re(P_L conj(P_R)))
+
+and its RMS is the square root of the integral over the road band V n_min .. V n_max.  A
+frequency weighting (ISO 2631-1 W_k, passed in as a function of f) multiplies S_y by |W(f)|^2."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+from ..errors import LinearizationError
+from .linear_system import LinearSystem
+from .road_spectrum import RoadSpectrum
+
+WHEELS = {"FL": ("left", False), "FR": ("right", False), "RL": ("left", True), "RR": ("right", True)}
+POINTS = 4000  # log-spaced frequencies over the band: 0.14 % apart over 2.4 decades, far finer than any peak
+
+
+@dataclass
+class Spectrum:
+    frequencies: np.ndarray  # [Hz]
+    psd: dict  # output -> PSD [unit^2/Hz]
+    rms: dict  # output -> RMS [unit]
+    weighted_psd: dict = field(default_factory=dict)
+    weighted_rms: dict = field(default_factory=dict)  # output -> RMS of the weighted output
+
+
+def road_channels(lin: LinearSystem, wheels=None) -> dict:
+    """channel -> wheel (FL, FR, RL, RR) of the channels that take the road."""
+    if wheels is not None:
+        bad = [c for c, w in wheels.items() if w not in WHEELS]
+        if bad:
+            raise LinearizationError(f"road channel '{bad[0]}': wheel must be one of {', '.join(WHEELS)}")
+        return dict(wheels)
+    found = {c: c.rsplit(".", 1)[-1] for c in lin.inputs if c.rsplit(".", 1)[-1] in WHEELS}
+    if not found:
+        raise LinearizationError("no road channel among the inputs (a channel named ...FL, ...FR, ...RL or ...RR): "
+                                 f"inputs are {', '.join(lin.inputs)}")
+    return found
+
+
+def spectral(lin: LinearSystem, road: RoadSpectrum, outputs=None, weights=None, wheels=None,
+             points=POINTS) -> Spectrum:
+    """PSD and RMS of ``outputs`` (default all) on ``road``; ``weights`` maps an output to a function
+    f [Hz] -> |W(f)| for its weighted RMS."""
+    channels = road_channels(lin, wheels)
+    names = list(outputs or lin.outputs)
+    f_lo, f_hi = road.band_hz
+    f = np.geomspace(f_lo, f_hi, points)
+    H = lin.response(f, list(channels), names)  # [f, output, channel]
+    omega_tau = 2 * np.pi * f * road.delay
+    rear = np.exp(-1j * omega_tau)
+    P = {"left": np.zeros((len(f), len(names)), complex), "right": np.zeros((len(f), len(names)), complex)}
+    for j, wheel in enumerate(channels.values()):
+        side, is_rear = WHEELS[wheel]
+        P[side] += H[:, :, j] * (rear[:, None] if is_rear else 1.0)
+    G = road.psd(f)[:, None]
+    rho = road.track_coherence(f)[:, None]
+    S = G * (np.abs(P["left"]) ** 2 + np.abs(P["right"]) ** 2 + 2 * rho * np.real(P["left"] * np.conj(P["right"])))
+    out = Spectrum(f, {n: S[:, k] for k, n in enumerate(names)},
+                   {n: float(np.sqrt(trapezoid(S[:, k], f))) for k, n in enumerate(names)})
+    for name, weight in (weights or {}).items():
+        if name not in names:
+            raise LinearizationError(f"weighted output '{name}' is not among the outputs ({', '.join(names)})")
+        Sw = S[:, names.index(name)] * np.abs(weight(f)) ** 2
+        out.weighted_psd[name] = Sw
+        out.weighted_rms[name] = float(np.sqrt(trapezoid(Sw, f)))
+    return out
+
+
+def road_level_for(lin: LinearSystem, road: RoadSpectrum, output: str, rms: float, weight=None, wheels=None) -> float:
+    """The G_d(n0) [m^3] at which ``output`` has RMS ``rms`` on ``road`` otherwise unchanged.
+
+    The RMS grows as sqrt(G_d(n0)) (a linear system), so one evaluation gives the level; it is the
+    root of rms(G) - target, which scipy's brentq confirms on a bracket around that value."""
+    from scipy.optimize import brentq
+
+    def value(gd):
+        probe = RoadSpectrum(gd, road.speed, road.waviness, road.n_min, road.n_max, road.coherence,
+                             road.track_width, road.wheelbase)
+        res = spectral(lin, probe, [output], {output: weight} if weight else None, wheels)
+        return (res.weighted_rms if weight else res.rms)[output]
+
+    at_one = value(1.0)
+    if not at_one > 0:
+        raise LinearizationError(f"output '{output}' does not respond to the road")
+    guess = (rms / at_one) ** 2
+    return float(brentq(lambda g: value(g) - rms, 0.5 * guess, 2.0 * guess, xtol=1e-14 * guess, rtol=1e-12))
