@@ -23,5 +23,13 @@ def simulate(system, **options):
     return _simulate(system, **options)
 
 
+def linearize(system, **options):
+    """Linearize a system about an operating point; see cosim.analysis.linearize."""
+    from .analysis import linearize as _linearize
+
+    return _linearize(system, **options)
+
+
 __all__ = ["CosimError", "DeclarationError", "ExportError", "FMUError", "UnitError", "Model", "export", "simulate",
+           "linearize",
            "__version__"]

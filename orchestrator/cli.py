@@ -1,4 +1,5 @@
-"""The `cosim` command: export, inspect and validate FMUs; run, sweep and report systems; run the studies."""
+"""The `cosim` command: export, inspect and validate FMUs; run, sweep and report systems; run the studies;
+the frequency-domain commands (analysis_cli.py)."""
 
 from __future__ import annotations
 
@@ -224,6 +225,9 @@ def build_parser():
     rp = command("report", _report, "plots (PNG) and an HTML page of a run's results or a sweep folder")
     rp.add_argument("results", help="a run's .parquet/.csv or a sweep folder")
     rp.add_argument("-o", "--output", help="report folder (default: beside the results)")
+    from orchestrator import analysis_cli
+
+    analysis_cli.register(sub)  # linearize, modes, bode, spectral
     return p
 
 

@@ -406,7 +406,8 @@ class Linearizer:
                 # a switch between equal branches (a damper map with equal slopes) changes nothing
                 j = int(np.argmax(step[k]))
                 dv = np.concatenate([S[:, j], Cu[self.u_slices[c.name], j]]) * lin.state_nominals[j]
-                sides = [self._jacobian(c).matrices(c, (v0 + e * dv)[:c.n], (v0 + e * dv)[c.n:]) for e in (1.0, -1.0)]
+                t = min(1.0, abs(z0[k]) / step[k, j] + 0.01)  # just across it, before any next switch
+                sides = [self._jacobian(c).matrices(c, (v0 + e * dv)[:c.n], (v0 + e * dv)[c.n:]) for e in (t, -t)]
                 c.set_point(xs, us)
                 if any(not np.allclose(p, m, rtol=1e-9, atol=0.0) for p, m in zip(*sides)):
                     near.append(f"{c.name}: {c.event_names[k]} = {z0[k]:.4g}")
