@@ -98,9 +98,10 @@ def _resolvent_product(A, C, B, B1, s):
         Vi = np.linalg.inv(V)
         CV, VB, VB1 = C @ V, Vi @ B, Vi @ B1
         R = 1.0 / (s[:, None] - lam[None, :])  # [f, mode]
-        # sum over modes of CV[:, k] R[f, k] (VB[k, :] + s VB1[k, :])
-        return (np.einsum("ik,fk,kj->fij", CV, R, VB, optimize=True)
-                + s[:, None, None] * np.einsum("ik,fk,kj->fij", CV, R, VB1, optimize=True))
+        T = CV[None, :, :] * R[:, None, :]  # [f, output, mode]
+        if not np.any(VB1):
+            return T @ VB
+        return T @ VB + s[:, None, None] * (T @ VB1)
     M = s[:, None, None] * np.eye(n)[None] - A[None]
     X = np.linalg.solve(M, B[None] + s[:, None, None] * B1[None])
     return np.einsum("ik,fkj->fij", C, X)

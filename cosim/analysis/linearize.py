@@ -286,7 +286,8 @@ class Linearizer:
         M = np.eye(ny) - Dc @ L
         try:
             Mi = np.linalg.inv(M)
-            if not np.all(np.isfinite(Mi)) or np.linalg.cond(M) > 1e12:
+            # outputs in N and m make M badly scaled but not singular: judge by the inverse's residual
+            if not np.all(np.isfinite(Mi)) or np.abs(M @ Mi - np.eye(ny)).max() > 1e-8:
                 raise np.linalg.LinAlgError
         except np.linalg.LinAlgError:
             self._raise_loop(Dc, L)

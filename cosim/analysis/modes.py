@@ -5,7 +5,8 @@ A state's share of a mode is its eigenvector entry divided by the state's nomina
 declared scale), so metres and radians compare; shares are summed per degree of freedom, the
 state name up to its first dot (``hub`` for hub.z and hub.v) of one component.  A degree of freedom
 is named in the users' words from ``WORDS`` (``FL wheel hop``, ``body heave``, ``pitch``);
-an unknown one keeps its component and name (``car.hub``)."""
+an unknown one keeps its component and name (``car.hub``), and only names a mode when no state of
+the system is a known degree of freedom (internal states such as a friction model's do not)."""
 
 from __future__ import annotations
 
@@ -56,12 +57,15 @@ def modes(lin: LinearSystem, words=None) -> list[Mode]:
     scale = np.max(np.abs(lam)) if len(lam) else 1.0
     nominals = lin.state_nominals if lin.state_nominals is not None else np.ones(len(lin.states))
     groups, labels = _groups(lin.states, words)
+    named = np.array([g[1] in words for g in groups])
     out = []
     for k, value in enumerate(lam):
         if value.imag < 0 or abs(value) <= 1e-9 * scale:
             continue
         v = V[:, k] / nominals
         weight = np.abs(v) ** 2
+        if named.any():  # internal states (a friction model's) do not name a mode of the mechanism
+            weight = np.where(named, weight, 0.0)
         share = {}
         for i, g in enumerate(groups):
             share[labels[g]] = share.get(labels[g], 0.0) + weight[i]

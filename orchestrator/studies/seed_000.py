@@ -22,6 +22,7 @@ from fmus.vehicles import van
 
 from .. import figures, report
 from ..systems import vehicle_system
+from . import frequency
 from .common import format_table, run_into, sweep
 
 DROP_SPEED, DROP_HEIGHT = 2.0, 0.09  # [m/s], [m]
@@ -123,6 +124,9 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     freqs = pd.DataFrame([{"axle": k, "simulated_Hz": v, "seed_000_Hz": van.SEED[f"f_{k}"],
                            "difference_%": 100 * (v / van.SEED[f"f_{k}"] - 1)} for k, v in freq.items()])
     freqs.to_csv(out / "drop_test_frequencies.csv", index=False)
+    body = {k: v for k, v in axle_points().items()}
+    modal = frequency.seed_000(van.vehicle(), freq, {k: van.SEED[f"f_{k}"] for k in freq}, body)
+    modal.to_csv(out / "body_frequencies_modes.csv", index=False)
     images = [
         (figures.time_series({"drop": drop}, ["body.FL.mount.z", "body.RL.mount.z", "body.driver.a", "body.rear.a"],
                              out / "drop_test.png", title="roll-off drop test from 90 mm").name,
@@ -137,6 +141,9 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     ]
     report.page(out, "Seed 000: van with leaf-spring equivalent coil springs", images,
                 {"study": "seed 000", "durations_s": {"drop": 9.0, "random": duration or RANDOM_DURATION}},
-                [("Drop test: body natural frequency (FFT)", freqs), ("RMS body acceleration against speed", rms)])
+                [("Drop test: body natural frequency (FFT)", freqs),
+                 ("Body frequencies from the modes of the linearized van, beside the drop test's FFT", modal),
+                 ("RMS body acceleration against speed", rms)])
     return "\n\n".join([format_table(freqs, "Roll-off drop test from 90 mm: body natural frequency by FFT"),
+                        format_table(modal, "Body frequencies from the modes (linearized) beside the drop test"),
                         format_table(rms, "RMS body acceleration [m/s2] at the body centre, class A")])

@@ -15,6 +15,7 @@ from fmus.vehicles.layout import CORNERS
 
 from .. import figures, report
 from ..systems import vehicle_system
+from . import frequency
 from .common import format_table, sweep
 
 SPEED, CLASS_B = 20.0, 2
@@ -39,6 +40,7 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     system = vehicle_system(bus.vehicle(), name="bus-class-B",
                             road={"iso.class": CLASS_B, "speed": SPEED, "random.seed": 1},
                             stop_time=duration or DURATION)
+    mode_tables = frequency.seed_001(out, bus.vehicle(), bus.SEED["modes"], frequency.corner_keys(bus.parameters()))
     table = sweep(system, out / "variants", workers, variants=variants(), step_size=step_size,
                   record=["body.driver.a", "body.middle.a", "body.rear.a"])
     failed = table[table["status"] != "ok"]
@@ -62,5 +64,6 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
                    "PSD of the vertical acceleration at driver, middle and rear"))
     report.page(out, "Seed 001: city bus ride, ISO 2631-1", images,
                 {"study": "seed 001", "road": {"class": "B", "speed_m_s": SPEED}, "duration_s": duration or DURATION},
-                [("Weighted RMS [m/s2]", shown)])
-    return format_table(shown, f"Bus, class B, 20 m/s, {duration or DURATION:g} s: W_k-weighted RMS [m/s2]")
+                [("Weighted RMS [m/s2]", shown), *mode_tables])
+    return "\n\n".join([format_table(shown, f"Bus, class B, 20 m/s, {duration or DURATION:g} s: W_k-weighted RMS [m/s2]"),
+                        format_table(mode_tables[0][1], mode_tables[0][0])])

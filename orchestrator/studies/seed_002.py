@@ -15,7 +15,7 @@ from fmus.vehicles import lev
 
 from .. import figures, metadata, report
 from ..systems import vehicle_system
-from . import lev_vehicle
+from . import frequency, lev_vehicle
 from .common import difference_table, format_table, run_into
 
 SPEED = 70 / 3.6  # [m/s]
@@ -69,6 +69,7 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     """``duration`` shortens both runs alike (quarter car duration, full vehicle half of it)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    f_images, f_tables, f_meta = frequency.seed_002(out, SPEED, CLASS_D, SEED_TABLE2)
     q, qf = quarter(out, duration, step_size)
     f, ff = full(out, duration / 2 if duration else None, step_size)
     q.to_csv(out / "table2_quarter.csv", index=False)
@@ -89,9 +90,10 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
                          for table in (SEED_TABLE2, SEED_TABLE3) for k, (a, b) in table.items()])
     meta = {"study": "seed 002", "road": road(), "durations_s": [float(qf["2M"]["time"].iloc[-1]),
                                                                   float(ff["2M"]["time"].iloc[-1])],
-            "runs": {p.stem: metadata.read(p) for p in sorted(out.glob("*.parquet"))}}
-    report.page(out, "Seed 002: split wheel carrier (3M) vs two-mass (2M)", images, meta,
+            "runs": {p.stem: metadata.read(p) for p in sorted(out.glob("*.parquet"))}, **f_meta}
+    report.page(out, "Seed 002: split wheel carrier (3M) vs two-mass (2M)", images + f_images, meta,
                 [("Quarter car (Table 2 shape)", q), ("Full vehicle (Table 3 shape)", f),
-                 ("Seed 002's values (Tables 2 and 3: their road realisation and vehicle data)", seed)])
+                 ("Seed 002's values (Tables 2 and 3: their road realisation and vehicle data)", seed), *f_tables])
     return "\n\n".join([format_table(q, f"Quarter car, class D, 70 km/h, {qf['2M']['time'].iloc[-1]:.0f} s"),
-                        format_table(f, f"Full vehicle, class D, 70 km/h, {ff['2M']['time'].iloc[-1]:.0f} s")])
+                        format_table(f, f"Full vehicle, class D, 70 km/h, {ff['2M']['time'].iloc[-1]:.0f} s"),
+                        *(format_table(t, h) for h, t in f_tables)])

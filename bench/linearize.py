@@ -1,0 +1,140 @@
+"""Frequency-domain analysis costs and the long spectral-vs-time-domain check (run on demand).
+
+    python bench/linearize.py            # timings + 400 s checks (a few minutes)
+    python bench/linearize.py --quick    # timings only
+
+1. linearizing seed 002's full vehicle (split carrier 3M: body, 4 corners, 4 tires, road, evaluation:
+   11 FMUs; the evaluation feeds nothing and is left out), first time and again with loaded FMUs;
+2. one spectral RMS evaluation after linearization (class D, 70 km/h, delay and coherence);
+3. a 1000-point spectral sweep over two corner parameters (all four corners' c_bw and d_bw, a 25 x 40
+   grid), against the time-domain sweep of the same points, estimated from a few 100 s runs;
+4. 400 s time-domain runs against the spectral RMS, quarter car and full vehicle: within 3 %."""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+from cosim.analysis import Linearizer
+from cosim.analysis.road_spectrum import RoadSpectrum
+from cosim.analysis.spectral import spectral
+from cosim.simulation.simulate import simulate
+from cosim.systems import resolve
+from fmus.vehicles import lev
+from fmus.vehicles.layout import CORNERS
+from orchestrator.studies import lev_vehicle
+from orchestrator.systems import vehicle_system
+
+SPEED = 70 / 3.6
+FULL_OUTPUTS = ["body.middle.a", "body.pitch.a", "body.roll.a", "FL_tire.tire.F", "RL_tire.tire.F", "FL.travel"]
+
+
+def full_vehicle(variant="3M", stop_time=100.0, road_class=4, evaluation=True):
+    veh = lev_vehicle.vehicle(variant)
+    road = {"profile": "iso8608", "iso.class": road_class, "speed": SPEED, "random.seed": 1}
+    return veh, vehicle_system(veh, road=road, evaluation=evaluation, stop_time=stop_time)
+
+
+def spectrum_of(veh, road_class="D"):
+    p = veh.parameters
+    return RoadSpectrum.iso_class(road_class, SPEED, wheelbase=p["body.a"] + p["body.b"],
+                                  track_width=p["body.track.front"], coherence="isotropic")
+
+
+def timings():
+    veh, system = full_vehicle()
+    t0 = time.perf_counter()
+    resolved = resolve(system)
+    t_resolve = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lz = Linearizer(resolved, outputs=FULL_OUTPUTS)
+    lin = lz.linearize()
+    t_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(5):
+        lin = lz.linearize()
+    t_again = (time.perf_counter() - t0) / 5
+    print(f"full vehicle 3M ({len(resolved.fmus)} FMUs, {len(lz.included)} linearized, {lin.A.shape[0]} states): "
+          f"resolve {t_resolve:.3f} s, linearize {t_first:.3f} s the first time (loading the FMUs), "
+          f"{t_again * 1e3:.1f} ms again")
+    road = spectrum_of(veh)
+    spectral(lin, road, FULL_OUTPUTS)
+    t0 = time.perf_counter()
+    for _ in range(20):
+        res = spectral(lin, road, FULL_OUTPUTS)
+    print(f"one spectral RMS evaluation ({len(FULL_OUTPUTS)} outputs, 4 wheels, delay + coherence): "
+          f"{(time.perf_counter() - t0) / 20 * 1e3:.1f} ms; middle.a RMS {res.rms['body.middle.a']:.4g} m/s2")
+
+    c_bw = np.linspace(10e3, 20e3, 25)
+    d_bw = np.linspace(500.0, 2000.0, 40)
+    t0 = time.perf_counter()
+    table = np.zeros((len(c_bw), len(d_bw)))
+    for i, c in enumerate(c_bw):
+        for j, d in enumerate(d_bw):
+            params = {f"{k}.{name}": v for k in CORNERS for name, v in (("c_bw", c), ("d_bw", d))}
+            table[i, j] = spectral(lz.linearize(parameters=params), road, ["body.middle.a"]).rms["body.middle.a"]
+    t_sweep = time.perf_counter() - t0
+    lz.free()
+    print(f"1000-point spectral sweep over c_bw x d_bw (25 x 40): {t_sweep:.1f} s on one core; "
+          f"middle.a RMS {table.min():.3f}..{table.max():.3f} m/s2")
+
+    runs = 2
+    t0 = time.perf_counter()
+    for k in range(runs):
+        params = {f"{c}.c_bw": c_bw[k] for c in CORNERS}
+        point = vehicle_system(lev_vehicle.vehicle("3M"), road={"profile": "iso8608", "iso.class": 4, "speed": SPEED,
+                                                                "random.seed": 1}, stop_time=100.0)
+        for key, value in params.items():
+            comp, var = key.split(".", 1)
+            point.components[comp].parameters[var] = value
+        simulate(resolve(point), record=["body.middle.a"], output_interval=0.005)
+    per_point = (time.perf_counter() - t0) / runs
+    print(f"time domain: {per_point:.1f} s per 100 s point (the seed's full-vehicle duration), so the same 1000 "
+          f"points take about {1000 * per_point / 2 / 3600:.1f} h on 2 cores ({1000 * per_point / 2 / t_sweep:.0f} x "
+          "the spectral sweep)")
+
+
+def long_checks(duration=400.0, settle=5.0):
+    """Class B (linear range): spectral RMS against a 400 s run, within 3 %."""
+    worst = 0.0
+    cases = []
+    qc = vehicle_system(lev.vehicle("2M"), road={"profile": "iso8608", "iso.class": 2, "speed": SPEED,
+                                                 "random.seed": 1}, evaluation=False, stop_time=duration)
+    cases.append(("quarter car 2M", qc, RoadSpectrum.iso_class("B", SPEED), ["body.body.a", "tire.tire.F", "car.travel"]))
+    veh, fv = full_vehicle("2M", duration, road_class=2, evaluation=False)
+    cases.append(("full vehicle 2M", fv, spectrum_of(veh, "B"), FULL_OUTPUTS))
+    for label, system, road, outputs in cases:
+        resolved = resolve(system)
+        with Linearizer(resolved, outputs=outputs) as lz:
+            lin = lz.linearize()
+        res = spectral(lin, road, outputs)
+        t0 = time.perf_counter()
+        frame = simulate(resolved, record=outputs, output_interval=0.002)
+        elapsed = time.perf_counter() - t0
+        kept = frame[frame["time"] >= settle]
+        print(f"{label}, {duration:g} s run ({elapsed:.0f} s):")
+        for name in outputs:
+            x = kept[name].to_numpy()
+            measured = float(np.std(x - x.mean()))
+            err = measured / res.rms[name] - 1
+            worst = max(worst, abs(err))
+            print(f"  {name:<16} spectral {res.rms[name]:.5g}  time domain {measured:.5g}  {100 * err:+.2f} %")
+    print(f"largest difference {100 * worst:.2f} % ({'within' if worst < 0.03 else 'OUTSIDE'} 3 %)")
+    return worst
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="timings only, no 400 s runs")
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")  # switch warnings of the split carrier's joint stops are shown by cosim modes
+    timings()
+    if not args.quick:
+        long_checks()
+
+
+if __name__ == "__main__":
+    main()
