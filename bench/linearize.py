@@ -13,20 +13,25 @@
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import warnings
 
-import numpy as np
+# one BLAS thread: the matrices are small, and on a shared 2-core machine threads only wait for each other
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from cosim.analysis import Linearizer
-from cosim.analysis.road_spectrum import RoadSpectrum
-from cosim.analysis.spectral import spectral
-from cosim.simulation.simulate import simulate
-from cosim.systems import resolve
-from fmus.vehicles import lev
-from fmus.vehicles.layout import CORNERS
-from orchestrator.studies import lev_vehicle
-from orchestrator.systems import vehicle_system
+import numpy as np  # noqa: E402
+
+from cosim.analysis import Linearizer  # noqa: E402
+from cosim.analysis.road_spectrum import RoadSpectrum  # noqa: E402
+from cosim.analysis.spectral import spectral  # noqa: E402
+from cosim.simulation.simulate import simulate  # noqa: E402
+from cosim.systems import resolve  # noqa: E402
+from fmus.vehicles import lev  # noqa: E402
+from fmus.vehicles.layout import CORNERS  # noqa: E402
+from orchestrator.studies import lev_vehicle  # noqa: E402
+from orchestrator.systems import vehicle_system  # noqa: E402
 
 SPEED = 70 / 3.6
 FULL_OUTPUTS = ["body.middle.a", "body.pitch.a", "body.roll.a", "FL_tire.tire.F", "RL_tire.tire.F", "FL.travel"]

@@ -1,8 +1,9 @@
 """cosim: FMI co-simulation toolkit for vehicle ride and suspension studies.
 
-Three layers, each importing only the ones before it (import-linter checks it):
+Four layers, each importing only the ones before it (import-linter checks it):
 ``cosim.modeling`` declares models and exports them as FMUs, ``cosim.systems`` describes and
-resolves systems of FMUs, ``cosim.simulation`` runs them.  ``errors`` and ``units`` serve all."""
+resolves systems of FMUs, ``cosim.simulation`` runs them, ``cosim.analysis`` linearizes them
+(modes, frequency response, spectral RMS on random roads).  ``errors`` and ``units`` serve all."""
 
 from .errors import CosimError, DeclarationError, ExportError, FMUError, UnitError  # noqa: E402
 from .modeling.model import Model  # noqa: E402

@@ -98,10 +98,15 @@ def _resolvent_product(A, C, B, B1, s):
         Vi = np.linalg.inv(V)
         CV, VB, VB1 = C @ V, Vi @ B, Vi @ B1
         R = 1.0 / (s[:, None] - lam[None, :])  # [f, mode]
-        T = CV[None, :, :] * R[:, None, :]  # [f, output, mode]
-        if not np.any(VB1):
-            return T @ VB
-        return T @ VB + s[:, None, None] * (T @ VB1)
+        ny, nu = C.shape[0], B.shape[1]
+        # H[f, i, j] = sum_k R[f, k] CV[i, k] VB[k, j]: one matrix product over the modes
+        W = (CV.T[:, :, None] * VB[:, None, :]).reshape(n, ny * nu)
+        W1 = (CV.T[:, :, None] * VB1[:, None, :]).reshape(n, ny * nu)
+        # as (W^T R^T)^T: the long frequency axis last, which BLAS handles several times faster here
+        H = (W.T @ R.T).T
+        if np.any(W1):
+            H = H + s[:, None] * (W1.T @ R.T).T
+        return H.reshape(len(s), ny, nu)
     M = s[:, None, None] * np.eye(n)[None] - A[None]
     X = np.linalg.solve(M, B[None] + s[:, None, None] * B1[None])
     return np.einsum("ik,fkj->fij", C, X)

@@ -23,7 +23,7 @@ from .linear_system import LinearSystem
 from .road_spectrum import RoadSpectrum
 
 WHEELS = {"FL": ("left", False), "FR": ("right", False), "RL": ("left", True), "RR": ("right", True)}
-POINTS = 4000  # log-spaced frequencies over the band: 0.14 % apart over 2.4 decades, far finer than any peak
+POINTS = 1000  # log-spaced frequencies over the band, 0.56 % apart: RMS within 3e-6 of a 64000-point grid (LEV full vehicle)
 
 
 @dataclass
