@@ -146,7 +146,7 @@ def test_an_fmu_without_directional_derivatives_linearizes_by_finite_differences
     np.testing.assert_allclose(B, [[0.0], [1.0]], atol=1e-5)
     np.testing.assert_allclose(C, C_exact, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(D, [[0.0], [0.0], [x[1]]], atol=1e-5)
-    lin = linearize(resolved, outputs=["body.body.a"])
+    lin = linearize(resolved, outputs=["body.body.a"], state={"pend.angle": 0.3})  # it has no equilibrium
     assert lin.methods == {"pend": "finite differences", "body": "directional derivatives"}
 
 
@@ -183,3 +183,28 @@ def test_unknown_channel_and_output_are_named(quarter, fmu_dir):
         linearize(QUARTER_CAR, inputs=["road.XX"], fmu_dir=fmu_dir)
     with pytest.raises(LinearizationError, match="no output 'body.nothing'"):
         quarter.response([1.0], outputs=["body.nothing"])
+
+
+# ------------------------------------------------------------------ operating points
+
+
+def test_static_equilibrium_is_found_when_the_start_is_not_at_rest(fmu_dir):
+    """A heavier body (450 kg) on the default tire (static load for 400 kg): the whole car sinks by
+    the extra 50 kg on the tire, 50 g / c_t, with no spring travel (the corner preload follows m_b)."""
+    lin = linearize(QUARTER_CAR, fmu_dir=fmu_dir, parameters={"car.m_b": 450.0, "body.m": 450.0})
+    sink = -50.0 * 9.80665 / 200e3
+    op = lin.operating_point
+    assert op.states["car.hub.z"] == pytest.approx(sink, rel=1e-9)
+    assert op.states["body.mount.z"] == pytest.approx(sink, rel=1e-9)
+    assert "Newton" in op.source
+
+
+def test_linearization_at_a_time_of_a_run_and_at_a_given_state(quarter, fmu_dir):
+    """In the linear range (5 mm swept sine, no lift-off, no stop) the Jacobian is the same anywhere."""
+    at = linearize(QUARTER_CAR, at=0.5, fmu_dir=fmu_dir)
+    assert at.operating_point.time == 0.5 and abs(at.operating_point.states["body.mount.v"]) > 1e-4
+    np.testing.assert_allclose(at.A, quarter.A, rtol=1e-9, atol=1e-9)
+    given = linearize(QUARTER_CAR, state={"body.mount.z": 0.002}, fmu_dir=fmu_dir)
+    assert given.operating_point.states["body.mount.z"] == 0.002
+    with pytest.raises(LinearizationError, match="not a continuous state"):
+        linearize(QUARTER_CAR, state={"body.nothing": 1.0}, fmu_dir=fmu_dir)

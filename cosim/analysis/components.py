@@ -52,7 +52,12 @@ class MEComponent:
         self._dir = extract(str(path))
         self.fmu = FMU2Model(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.modelExchange.modelIdentifier,
                              instanceName=name)
-        self.fmu.instantiate()
+        try:
+            self.fmu.instantiate()
+        except Exception as exc:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise FMUError(f"component '{name}': FMU '{path}' could not be instantiated for Model Exchange: {exc}") \
+                from None
         self._started = False
         self.start(parameters)
 

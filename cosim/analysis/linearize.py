@@ -184,6 +184,10 @@ class Linearizer:
             source += ", with the given states"
         u, blocks, y = self._operating_inputs(comps, x)
         lin = self._assemble(comps, blocks)
+        if at is None and state is None:
+            x, u, y, lin, moved = self._equilibrium(comps, x, u, y, lin)
+            if moved:
+                source += f", {moved} Newton steps from the start states"
         lin.operating_point = OperatingPoint(
             t, dict(zip(self.state_names, x)), dict(zip(self.input_names, u)), dict(zip(self.output_names, y)), source)
         lin.switches_near = self._switches_near(comps, x, u, lin)
@@ -192,6 +196,26 @@ class Linearizer:
                 f"{self.system.where()}: switches near the operating point ({source}): "
                 + "; ".join(lin.switches_near)), stacklevel=2)
         return lin
+
+    def _equilibrium(self, comps, x, u, y, lin):
+        """Newton on the state derivatives from the start states (zero for a system that starts at rest).
+
+        A state whose derivative no state changes (a travelled distance) only integrates and is left out."""
+        moved = 0
+        for _ in range(NEWTON_ITERATIONS):
+            f = np.concatenate([c.evaluate(x[self.x_slices[c.name]], u[self.u_slices[c.name]])[0] for c in comps]) \
+                if self.nx else np.zeros(0)
+            active = np.any(lin.A != 0.0, axis=1)
+            if not np.any(np.abs(f[active]) > 1e-9):
+                return x, u, y, lin, moved
+            step, *_ = np.linalg.lstsq(lin.A[active], -f[active], rcond=None)
+            x = x + step
+            u, blocks, y = self._operating_inputs(comps, x)
+            lin = self._assemble(comps, blocks)
+            moved += 1
+        raise LinearizationError(f"{self.system.where()}: no static equilibrium found in {NEWTON_ITERATIONS} Newton "
+                                 "steps from the start states (largest derivative "
+                                 f"{self.state_names[int(np.argmax(np.abs(f)))]} = {np.max(np.abs(f)):.4g})")
 
     def _index(self, comps):
         self.state_names = [f"{c.name}.{s}" for c in comps for s in c.states]
