@@ -14,9 +14,9 @@ from ctypes import c_double
 
 import numpy as np
 from fmpy import extract
-from fmpy.fmi2 import FMU2Model
 
 from ..errors import FMUError
+from ..simulation.instance import FMI2Instance
 
 
 def _nominal(variable, default=1.0):
@@ -29,7 +29,7 @@ def _nominal(variable, default=1.0):
 class MEComponent:
     """An FMU instantiated for Model Exchange, with its continuous states, Real inputs and Real outputs by name."""
 
-    def __init__(self, name, path, md, parameters):
+    def __init__(self, name, path, md, parameters, time=0.0):
         if md.modelExchange is None:
             raise FMUError(f"component '{name}': FMU '{path}' has no Model Exchange interface, which "
                            "linearization needs (states and derivatives)")
@@ -50,46 +50,32 @@ class MEComponent:
         self.event_names = _event_indicator_names(path, self.n_events)
         self.provides_derivatives = bool(md.modelExchange.providesDirectionalDerivative)
         self._dir = extract(str(path))
-        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.modelExchange.modelIdentifier,
-                             instanceName=name)
+        self.inst = None
         try:
-            self.fmu.instantiate()
-        except Exception as exc:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            raise FMUError(f"component '{name}': FMU '{path}' could not be instantiated for Model Exchange: {exc}") \
-                from None
-        self._started = False
-        self.start(parameters)
+            self.start(parameters, time)
+        except Exception:
+            self.free()
+            raise
 
     def start(self, parameters, time=0.0):
         """(Re)initialize with ``parameters`` and enter continuous-time mode at ``time``."""
-        if self._started:
-            self.fmu.reset()
-        self.fmu.setupExperiment(startTime=time)
-        self.fmu.enterInitializationMode()
+        if self.inst is None:
+            self.inst = FMI2Instance(self.name, self.path, self.md, kind="ME", start_time=time, unzip_dir=self._dir)
+            self.fmu = self.inst.fmu
+        else:
+            self.inst.reset()  # initialization again, at t = 0; continuous time is set before any evaluation
         for key, value in parameters.items():
-            self._set_any(key, value)
+            self.inst.set(key, value)
+        self.inst.exitInitializationMode()
         try:
-            self.fmu.exitInitializationMode()
             for _ in range(100):  # event iteration of the initial event
                 if not self.fmu.newDiscreteStates()[0]:
                     break
             self.fmu.enterContinuousTimeMode()
         except Exception as exc:
-            raise FMUError(f"component '{self.name}': initialization failed: {exc}") from None
-        self._started = True
+            raise self.inst.error("leaving initialization", exc) from None
+        self.inst.state = "continuous"
         self.time = time
-
-    def _set_any(self, key, value):
-        var = self.vars.get(key)
-        if var is None:
-            raise FMUError(f"component '{self.name}': no variable '{key}' to set")
-        setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                  "String": self.fmu.setString}[var.type]
-        try:
-            setter([var.valueReference], [value])
-        except Exception as exc:
-            raise FMUError(f"component '{self.name}': setting '{key}' = {value!r} failed: {exc}") from None
 
     # --------------------------------------------------------------- evaluation
 
@@ -130,11 +116,8 @@ class MEComponent:
         return np.array(z[:])
 
     def free(self):
-        try:
-            self.fmu.terminate()
-        except Exception:
-            pass
-        self.fmu.freeInstance()
+        if self.inst is not None:
+            self.inst.free()
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
@@ -174,7 +157,7 @@ class DirectionalDerivatives(Jacobian):
                 try:
                     J[:, j] = comp.fmu.getDirectionalDerivative(unknown, known, seed)
                 except Exception as exc:
-                    raise FMUError(f"component '{comp.name}': fmi2GetDirectionalDerivative failed: {exc}") from None
+                    raise comp.inst.error("fmi2GetDirectionalDerivative", exc) from None
         n = comp.n
         return J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]
 

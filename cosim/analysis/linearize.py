@@ -143,9 +143,8 @@ class Linearizer:
             if name in self.comps:
                 self.comps[name].start(params[name], t0)
             else:
-                self.comps[name] = MEComponent(name, self.resolved.fmus[name], self._descriptions[name], params[name])
-                if t0:
-                    self.comps[name].start(params[name], t0)
+                self.comps[name] = MEComponent(name, self.resolved.fmus[name], self._descriptions[name], params[name],
+                                               t0)
 
     def free(self):
         for comp in self.comps.values():
@@ -168,6 +167,8 @@ class Linearizer:
         self._index(comps)
         x = np.concatenate([c.get_states() for c in comps]) if self.nx else np.zeros(0)
         t = t0
+        for c in comps:
+            c.set_time(t0)
         source = "static equilibrium (at-rest parameters: flat road)"
         if at is not None:
             t = float(at)
