@@ -94,8 +94,12 @@ def watched_outputs(resolved, linear) -> list[str]:
     watched = [f"{rc.start.component}.{rc.start.name}" for rc in resolved.connections
                if rc.end.component not in feeding and rc.start.type == "Real"]
     watched = [w for w in dict.fromkeys(watched) if w in linear.outputs]
-    return watched or [o for o in linear.outputs if o not in linear.inputs and not o.startswith(tuple(
-        c.rsplit(".", 1)[0] + "." for c in linear.inputs))]
+    if watched:
+        return watched
+    # every output that responds, less the channels' own heights and rates
+    responds = [o for k, o in enumerate(linear.outputs)
+                if np.any(linear.C[k]) or np.any(linear.D[k]) or np.any(linear.D_rate[k])]
+    return [o for o in responds if not any(o == c or o.startswith(c + ".") for c in linear.inputs)]
 
 
 def iso2631_weighting(name="k"):
