@@ -61,3 +61,32 @@ def test_road_level_for_the_seed_rms_scales_as_the_square_of_the_rms_ratio(study
     # linear: G_needed = G_D (target / ours)^2
     np.testing.assert_allclose(levels["G_d(n0)_needed_m3"], class_gd_n0("D") * (levels["seed_002"] / ours) ** 2,
                                rtol=1e-9)
+
+
+@pytest.fixture
+def private_fmus(fmu_dir, monkeypatch):
+    monkeypatch.setenv("COSIM_FMU_DIR", str(fmu_dir))
+
+
+def test_bus_modes_from_the_linearized_system_are_seed_001s(tmp_path, private_fmus):
+    """The bus parameters are fitted to seed 001's five frequencies on the 7-DOF matrices
+    (bench/tune_vehicles.py); the linearized system of FMUs must give them too."""
+    from fmus.vehicles import bus
+
+    tables = dict(frequency.seed_001(tmp_path, bus.vehicle(), bus.SEED["modes"],
+                                     frequency.corner_keys(bus.parameters())))
+    table = next(t for h, t in tables.items() if "without damping" in h)
+    assert table["undamped_Hz"].notna().all()
+    assert table["difference_%"].abs().max() < 2.0
+    assert (tmp_path / "modes_vs_seed.csv").is_file()
+
+
+def test_van_body_frequencies_from_the_modes_are_seed_000s(private_fmus):
+    """Within 0.1 Hz of seed 000's 1.56 / 1.95 Hz, as the drop test (the same tolerance)."""
+    from fmus.vehicles import van
+    from orchestrator.studies.seed_000 import axle_points
+
+    seed = {k: van.SEED[f"f_{k}"] for k in ("front", "rear")}
+    table = frequency.seed_000(van.vehicle(), {}, seed, axle_points()).set_index("axle")
+    for axle, f in seed.items():
+        assert table.loc[axle, "modes_damped_Hz"] == pytest.approx(f, abs=0.1)
