@@ -14,7 +14,7 @@ import pandas as pd
 
 from cosim.analysis import Linearizer
 from cosim.analysis.modes import modes
-from cosim.analysis.road_spectrum import RoadSpectrum, class_gd_n0
+from cosim.analysis.road_spectrum import RoadSpectrum
 from cosim.analysis.spectral import road_level_for, spectral
 from cosim.errors import SwitchNearWarning
 from cosim.systems import resolve
@@ -205,6 +205,3 @@ def corner_keys(parameters: dict, suffixes=(".d_bw", ".d_t")) -> list:
     keys += [f"{c}_tire.d_t" for c in CORNERS if f"{c}_tire.d_t" not in keys]
     keys += [f"{c}.d_bw" for c in CORNERS if f"{c}.d_bw" not in keys]
     return keys
-
-
-__all__ = ["class_gd_n0", "corner_keys", "seed_000", "seed_001", "seed_002"]
