@@ -73,6 +73,8 @@ def timings():
     print(f"one spectral RMS evaluation ({len(FULL_OUTPUTS)} outputs, 4 wheels, delay + coherence): "
           f"{(time.perf_counter() - t0) / 20 * 1e3:.1f} ms; middle.a RMS {res.rms['body.middle.a']:.4g} m/s2")
 
+    lz.free()
+    lz = Linearizer(resolved, outputs=FULL_OUTPUTS, check_switches=False)  # the base point was checked above
     c_bw = np.linspace(10e3, 20e3, 25)
     d_bw = np.linspace(500.0, 2000.0, 40)
     t0 = time.perf_counter()

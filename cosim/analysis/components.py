@@ -39,6 +39,7 @@ class MEComponent:
         self.state_vrs = [v.valueReference for v in self.state_vars]
         self.derivative_vrs = [d.variable.valueReference for d in md.derivatives]
         self.states = [v.name for v in self.state_vars]
+        self.n = len(self.states)
         self.state_nominals = np.array([_nominal(v) for v in self.state_vars])
         self.inputs = [v.name for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
         self.input_vrs = [self.vars[n].valueReference for n in self.inputs]
@@ -78,10 +79,6 @@ class MEComponent:
         self.time = time
 
     # --------------------------------------------------------------- evaluation
-
-    @property
-    def n(self):
-        return len(self.states)
 
     def set_time(self, t):
         self.fmu.setTime(t)

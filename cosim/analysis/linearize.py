@@ -63,12 +63,16 @@ class Linearizer:
     """The instances of a system, kept between linearizations: a parameter sweep pays the FMU
     loading once and a reset per point."""
 
-    def __init__(self, system, inputs=None, outputs=None, fmu_dir=None, jacobian: Jacobian | None = None):
+    def __init__(self, system, inputs=None, outputs=None, fmu_dir=None, jacobian: Jacobian | None = None,
+                 check_switches=True):
+        """``check_switches=False`` skips the search for switches near the operating point (a sweep
+        that checked its base point saves most of the time of each further point)."""
         if isinstance(system, (str, Path)):
             system = load_system(system)
         self.resolved = system if isinstance(system, ResolvedSystem) else resolve(system, fmu_dir)
         self.system = self.resolved.system
         self.jacobian = jacobian
+        self.check_switches = check_switches
         self._descriptions = self.resolved.descriptions
         self._real = {name: {v.name: v for v in md.modelVariables if v.type == "Real"}
                       for name, md in self._descriptions.items()}
@@ -81,6 +85,7 @@ class Linearizer:
         self.channels = self._channels(inputs)
         self._asked_outputs = outputs
         self.comps: dict[str, MEComponent] = {}
+        self._at_rest = {name: at_rest_parameters(self.resolved.fmus[name]) for name in self.included}
 
     # ------------------------------------------------------------- channels
 
@@ -129,7 +134,7 @@ class Linearizer:
         params = {name: dict(self.system.components[name].parameters) for name in self.included}
         if rest:
             for name in self.included:
-                params[name].update(at_rest_parameters(self.resolved.fmus[name]))
+                params[name].update(self._at_rest[name])
         for key, value in (overrides or {}).items():
             comp, _, var = key.partition(".")
             if comp not in self.system.components:
@@ -191,7 +196,7 @@ class Linearizer:
                 source += f", {moved} Newton steps from the start states"
         lin.operating_point = OperatingPoint(
             t, dict(zip(self.state_names, x)), dict(zip(self.input_names, u)), dict(zip(self.output_names, y)), source)
-        lin.switches_near = self._switches_near(comps, x, u, lin)
+        lin.switches_near = self._switches_near(comps, x, u, lin) if self.check_switches else []
         if lin.switches_near:
             warnings.warn(SwitchNearWarning(
                 f"{self.system.where()}: switches near the operating point ({source}): "
