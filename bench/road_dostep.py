@@ -1,11 +1,10 @@
-"""Cost of one Road doStep: the 4 heights and 4 dz with the default number of harmonics.
+"""Cost of one Road doStep against the number of harmonics: it must be flat.
 
-    python bench/road_dostep.py [--steps N] [--profile iso8608]
+    python bench/road_dostep.py [--steps N] [--profile iso8608] [--harmonics 10 100 1000 10000]
 
 Runs the Road FMU in FMPy (FMU2Slave, Co-Simulation, 1 ms steps at 20 m/s) and
-reports microseconds per doStep, with and without reading the 8 outputs.  The C
-cost is 2 x harmonics sin/cos pairs per step (front and rear axle; left and right
-share the phase)."""
+prints a table of microseconds per doStep + getReal of the 8 outputs, and the time
+to initialize (the harmonic sum evaluated once on the grid by inverse FFT)."""
 
 from __future__ import annotations
 
@@ -29,34 +28,38 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--profile", default="iso8608")
+    ap.add_argument("--harmonics", type=int, nargs="+", default=[10, 100, 1000, 10000])
     args = ap.parse_args()
 
     path = export(model, ROOT / "build" / "fmus").path
     md = fmpy.read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    harmonics = next(v.start for v in md.modelVariables if v.name == "random.harmonics")
     outputs = [vr[f"{c}.{q}"] for c in ("FL", "FR", "RL", "RR") for q in ("z", "dz")]
     unzipped = fmpy.extract(str(path))
+    print(f"profile {args.profile}, {args.steps} steps of 1 ms at 20 m/s")
+    print("| harmonics | initialize [ms] | doStep + getReal(8) [us] |")
+    print("|---|---|---|")
     try:
-        for read in (False, True):
+        for n in args.harmonics:
             fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                             instanceName="bench")
             fmu.instantiate()
             fmu.setupExperiment(startTime=0.0)
             fmu.setString([vr["profile"]], [args.profile])
+            fmu.setInteger([vr["random.harmonics"]], [n])
             fmu.enterInitializationMode()
+            t0 = time.perf_counter()
             fmu.exitInitializationMode()
+            init_ms = (time.perf_counter() - t0) * 1e3
             h = 1e-3
             t0 = time.perf_counter()
             for k in range(args.steps):
                 fmu.doStep(k * h, h)
-                if read:
-                    fmu.getReal(outputs)
+                fmu.getReal(outputs)
             us = (time.perf_counter() - t0) / args.steps * 1e6
             fmu.terminate()
             fmu.freeInstance()
-            what = "doStep + getReal(8 outputs)" if read else "doStep alone (outputs are computed inside it)"
-            print(f"{args.profile}, {harmonics} harmonics: {us:7.1f} us per {what}")
+            print(f"| {n} | {init_ms:.1f} | {us:.2f} |")
     finally:
         shutil.rmtree(unzipped, ignore_errors=True)
 

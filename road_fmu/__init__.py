@@ -1,4 +1,4 @@
-"""Road generator FMUs (DESIGN.md sections 4 and 5, issue 4).
+"""Road generator FMUs: ISO 8608 random roads, test obstacles and measured profiles.
 
 Road               constant speed (parameter); the distance is start_distance + speed * t
 RoadVariableSpeed  speed is an input, the distance a state

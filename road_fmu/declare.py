@@ -1,4 +1,4 @@
-"""The declaration shared by the Road models (DESIGN.md sections 4 and 5, issue 4).
+"""The declaration shared by the Road models.
 
 The C core (road_core.c) knows the road as a function of distance only: height,
 slope and curvature of the left and right tracks at distance s.  Everything that
@@ -59,12 +59,19 @@ def _parameters(model: Model) -> None:
     model.parameter("band.n_max", 2.83, unit="1/m", min=1e-5, max=100.0,
                     description="highest spatial frequency of a random road [cycle/m] (ISO 8608: 2.83)")
     model.parameter("random.harmonics", 1000, type="Integer", min=1, max=1_000_000,
-                    description="number of harmonics in the sum; each carries the exact variance of its band")
+                    description="number of harmonics in the sum; each carries the exact variance of its band "
+                                "(the cost per step does not depend on it: the sum is evaluated once on a grid)")
     model.parameter("random.seed", 1, type="Integer",
                     description="seed of the phases: the same seed gives the same road on any machine")
     model.parameter("random.period", 10_000.0, unit="m", min=1.0, max=1e7,
                     description="length after which a random road repeats; harmonics sit on multiples of "
                                 "1/period, so spectrum and variance over one period are exact")
+    model.parameter("random.grid_step", 0.05, unit="m", min=1e-4, max=10.0,
+                    description="largest spacing of the grid on which a random road is evaluated once (inverse FFT) "
+                                "and interpolated (quintic Hermite, height, slope and curvature exact at the "
+                                "points): the grid has the next power of two of random.period / random.grid_step "
+                                "points and takes 48 bytes per point (12.6 MB at the defaults); at most "
+                                "1/(4 band.n_max)")
     model.parameter("random.tracks", "isotropic", type="String",
                     description="left vs right track: independent, identical, or isotropic "
                                 "(coherence 2 pi n B K_1(2 pi n B))")

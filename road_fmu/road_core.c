@@ -6,7 +6,10 @@
  * declaration, so the exporter can form exact Jacobians and output derivatives.
  *
  * Profiles (parameter 'profile'):
- *   flat, iso8608, power_law  random roads by harmonic synthesis (DESIGN.md 5)
+ *   flat, iso8608, power_law  random roads by harmonic synthesis: the harmonic sum is
+ *                             evaluated once on a grid of the period (inverse FFT; the
+ *                             harmonics sit on the 1/period grid) and interpolated, so a
+ *                             step costs the same whatever the number of harmonics
  *   brick, step, bump, pothole, sine_sweep  deterministic test inputs
  *   measured  a CSV file of distance, left, right */
 
@@ -37,6 +40,9 @@ static const char *PROFILE_NAMES[] = {"flat", "iso8608", "power_law", "brick", "
 static const double ISO_CLASS_GD[] = {16e-6, 64e-6, 256e-6, 1024e-6, 4096e-6, 16384e-6, 65536e-6, 262144e-6};
 static const double ISO_N0 = 0.1; /* reference spatial frequency [cycle/m] */
 
+/* Largest random-road grid: 48 bytes per point (height, slope, curvature of two tracks) */
+#define ROAD_GRID_MAX (1 << 22)
+
 typedef struct {
     double s;          /* distance the entry is for */
     double z[2], d1[2], d2[2]; /* [track]: height, slope, curvature */
@@ -47,10 +53,11 @@ typedef struct {
     int profile;
     int sides;         /* bit 0: left track, bit 1: right track (deterministic inputs) */
 
-    /* random roads: z = sum a_k cos(k_k s + phi), left and right phases */
-    int n;
-    double period;     /* every wavenumber is a multiple of 2 pi / period */
-    double *k, *a, *cl, *sl, *cr, *sr; /* wavenumber [rad/m], amplitude [m], cos/sin of phases */
+    /* random roads: z = sum a_k cos(k_k s + phi) on n_grid points over one period,
+     * with slope and curvature, per track; quintic Hermite in between */
+    int n_grid;        /* a power of two */
+    double period, dx; /* dx = period / n_grid */
+    double *gz[2], *gd1[2], *gd2[2]; /* one block of 6 n_grid doubles */
 
     /* deterministic inputs */
     double pos, height, length, edge;
@@ -105,10 +112,69 @@ static double last_edge(double u0, double r, int n) {
     return u;
 }
 
+/* In-place inverse DFT x[m] = sum_g X[g] exp(+2 pi i g m / N), N a power of two
+ * (iterative radix 2); cs, sn: cos and sin of 2 pi j / N for j < N / 2. */
+static void inverse_fft(double *re, double *im, int N, const double *cs, const double *sn) {
+    int i, j, len, bit;
+    for (i = 1, j = 0; i < N; i++) {
+        for (bit = N >> 1; j & bit; bit >>= 1) j ^= bit;
+        j ^= bit;
+        if (i < j) {
+            double tr = re[i], ti = im[i];
+            re[i] = re[j]; im[i] = im[j];
+            re[j] = tr; im[j] = ti;
+        }
+    }
+    for (len = 2; len <= N; len <<= 1) {
+        int half = len >> 1, stride = N / len, k;
+        for (i = 0; i < N; i += len)
+            for (k = 0; k < half; k++) {
+                double wr = cs[k * stride], wi = sn[k * stride];
+                int a = i + k, b = a + half;
+                double vr = re[b] * wr - im[b] * wi, vi = re[b] * wi + im[b] * wr;
+                re[b] = re[a] - vr; im[b] = im[a] - vi;
+                re[a] += vr; im[a] += vi;
+            }
+    }
+}
+
+/* Adds amp cos(2 pi g m / N + phi) to the real part and, when the second amplitude
+ * is given, amp2 cos(2 pi g m / N + phi2) to the imaginary part of the inverse DFT. */
+static void add_harmonic(double *re, double *im, int N, long g, double amp, double c, double s, double amp2,
+                         double c2, double s2) {
+    /* a cos(theta + phi) = a/2 e^{i phi} e^{i theta} + a/2 e^{-i phi} e^{-i theta} */
+    re[g] += 0.5 * (amp * c - amp2 * s2);
+    im[g] += 0.5 * (amp * s + amp2 * c2);
+    re[N - g] += 0.5 * (amp * c + amp2 * s2);
+    im[N - g] += 0.5 * (amp2 * c2 - amp * s);
+}
+
+/* Height, slope and curvature of one track on the grid, from its harmonics: each track
+ * is transformed on its own, so it is the same road whatever the other one is. */
+static void synthesize_track(Road *road, int tr, int n, const long *grid, const double *amp, const double *ph_c,
+                             const double *ph_s, double *scratch, const double *cs, const double *sn) {
+    int N = road->n_grid, j;
+    double *z = road->gz[tr], *d1 = road->gd1[tr], *d2 = road->gd2[tr];
+    memset(z, 0, sizeof(double) * (size_t)N);
+    memset(d1, 0, sizeof(double) * (size_t)N);
+    memset(d2, 0, sizeof(double) * (size_t)N);
+    memset(scratch, 0, sizeof(double) * (size_t)N);
+    for (j = 0; j < n; j++) {
+        double k = 2.0 * M_PI * (double)grid[j] / road->period, c = ph_c[j], s = ph_s[j];
+        /* d/ds a cos(ks + phi) = a k cos(ks + phi + pi/2); d2/ds2: a k^2 cos(ks + phi + pi) */
+        add_harmonic(z, d1, N, grid[j], amp[j], c, s, amp[j] * k, -s, c);
+        add_harmonic(d2, scratch, N, grid[j], amp[j] * k * k, -c, -s, 0.0, 0.0, 0.0);
+    }
+    inverse_fft(z, d1, N, cs, sn);
+    inverse_fft(d2, scratch, N, cs, sn);
+}
+
 static int setup_random(Road *road, cosim_values *v, double s0, double w, char *msg, size_t len) {
     double nmin = v->r[VR_band_n_min], nmax = v->r[VR_band_n_max], P = v->r[VR_random_period];
-    double u0, u1, rlo = 1.0, rhi, *edge;
-    int n = v->i[VR_random_harmonics], j, it;
+    double step = v->r[VR_random_grid_step];
+    double u0, u1, rlo = 1.0, rhi, *edge, *amp, *ph[4], *cs, *sn, *scratch;
+    long *grid;
+    int n = v->i[VR_random_harmonics], j, it, N;
     const char *tracks = v->s[VR_random_tracks];
     double B = v->r[VR_track_width];
     uint64_t rng = (uint64_t)(int64_t)v->i[VR_random_seed];
@@ -126,17 +192,42 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
     if (strcmp(tracks, "independent") && strcmp(tracks, "identical") && strcmp(tracks, "isotropic"))
         return complain(msg, len, "parameter 'random.tracks' = '%s' is not one of independent, identical, isotropic",
                         tracks);
+    /* at least 4 grid points per shortest wavelength keeps the interpolation error
+     * below 0.1 dB at band.n_max; at the default step it is below 0.001 dB */
+    if (step * nmax > 0.25)
+        return complain(msg, len, "parameter 'random.grid_step' = %g m is coarser than a quarter of the shortest "
+                        "wavelength 1/band.n_max = %g m; lower it to at most %g m", step, 1.0 / nmax, 0.25 / nmax);
+    for (N = 2; (double)N * step < P; N <<= 1)
+        if (N >= ROAD_GRID_MAX)
+            return complain(msg, len, "parameters 'random.period' = %g m and 'random.grid_step' = %g m need more "
+                            "than %d grid points (%d MB); shorten the period or coarsen the step",
+                            P, step, ROAD_GRID_MAX, (int)(48.0 * ROAD_GRID_MAX / 1048576.0));
 
-    road->n = n;
+    road->n_grid = N;
     road->period = P;
-    road->k = (double *)calloc((size_t)n * 6 + (size_t)n + 1, sizeof(double));
-    if (!road->k) return complain(msg, len, "out of memory for %d harmonics", n);
-    road->a = road->k + n;
-    road->cl = road->a + n;
-    road->sl = road->cl + n;
-    road->cr = road->sl + n;
-    road->sr = road->cr + n;
-    edge = road->sr + n;
+    road->dx = P / N;
+    road->gz[0] = (double *)calloc((size_t)N * 6, sizeof(double));
+    /* temporary: harmonics, twiddles and one scratch row, freed before the run */
+    edge = (double *)calloc((size_t)n * 6 + 1 + (size_t)N * 2, sizeof(double));
+    grid = (long *)calloc((size_t)n, sizeof(long));
+    if (!road->gz[0] || !edge || !grid) {
+        free(edge);
+        free(grid);
+        return complain(msg, len, "out of memory for a road grid of %d points and %d harmonics", N, n);
+    }
+    road->gz[1] = road->gz[0] + N;
+    road->gd1[0] = road->gz[1] + N;
+    road->gd1[1] = road->gd1[0] + N;
+    road->gd2[0] = road->gd1[1] + N;
+    road->gd2[1] = road->gd2[0] + N;
+    amp = edge + n + 1;
+    ph[0] = amp + n; /* cos, sin of the left phase, then of the right */
+    ph[1] = ph[0] + n;
+    ph[2] = ph[1] + n;
+    ph[3] = ph[2] + n;
+    cs = ph[3] + n;
+    sn = cs + N / 2;
+    scratch = sn + N / 2;
 
     /* Bin edges: geometric in n (equal detail per octave) but never narrower than the
      * frequency grid, so every bin holds its own grid frequency. */
@@ -155,18 +246,18 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
          * the same road in every track mode */
         double jitter = uniform01(&rng), phi_l = 2.0 * M_PI * uniform01(&rng);
         double phi_free = 2.0 * M_PI * uniform01(&rng), sign = uniform01(&rng) < 0.5 ? -1.0 : 1.0;
-        long lo = (long)ceil(edge[j]), hi = (long)ceil(edge[j + 1]) - 1, grid;
+        long lo = (long)ceil(edge[j]), hi = (long)ceil(edge[j + 1]) - 1, g;
         double nj, phi_r, var;
         if (hi < lo) hi = lo;
-        grid = lo + (long)floor(jitter * (double)(hi - lo + 1));
-        if (grid > hi) grid = hi;
-        if (grid <= prev) grid = prev + 1; /* distinct frequencies: no two harmonics beat */
-        prev = grid;
-        nj = (double)grid / P;
+        g = lo + (long)floor(jitter * (double)(hi - lo + 1));
+        if (g > hi) g = hi;
+        if (g <= prev) g = prev + 1; /* distinct frequencies: no two harmonics beat */
+        prev = g;
+        grid[j] = g;
+        nj = (double)g / P;
         /* exact integral over the bin: the variance is right for any number of harmonics */
         var = band_power(s0, w, edge[j] / P, edge[j + 1] / P);
-        road->k[j] = 2.0 * M_PI * nj;
-        road->a[j] = sqrt(2.0 * var);
+        amp[j] = sqrt(2.0 * var);
         if (!strcmp(tracks, "identical")) phi_r = phi_l;
         else if (!strcmp(tracks, "independent")) phi_r = phi_free;
         else {
@@ -177,31 +268,51 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
             if (rho > 1.0) rho = 1.0;
             phi_r = phi_l + sign * acos(rho);
         }
-        road->cl[j] = cos(phi_l);
-        road->sl[j] = sin(phi_l);
-        road->cr[j] = cos(phi_r);
-        road->sr[j] = sin(phi_r);
+        ph[0][j] = cos(phi_l);
+        ph[1][j] = sin(phi_l);
+        ph[2][j] = cos(phi_r);
+        ph[3][j] = sin(phi_r);
     }
+    if (2 * prev >= N) { /* cannot happen with the step check above; kept so the FFT never aliases */
+        free(edge);
+        free(grid);
+        return complain(msg, len, "parameter 'random.grid_step' = %g m does not resolve band.n_max", step);
+    }
+    for (j = 0; j < N / 2; j++) {
+        cs[j] = cos(2.0 * M_PI * (double)j / N);
+        sn[j] = sin(2.0 * M_PI * (double)j / N);
+    }
+    synthesize_track(road, 0, n, grid, amp, ph[0], ph[1], scratch, cs, sn);
+    synthesize_track(road, 1, n, grid, amp, ph[2], ph[3], scratch, cs, sn);
+    free(edge);
+    free(grid);
     return 0;
 }
 
+/* Quintic Hermite between the grid points: height, slope and curvature are the exact
+ * values at the points and continuous in between, and slope and curvature are the
+ * exact derivatives of the interpolated height. */
 static void eval_random(const Road *road, double s, Sample *out) {
-    /* reduce first: harmonics are periodic in 'period', and small arguments keep cos exact */
-    double x = fmod(s, road->period), zl = 0, dl = 0, ddl = 0, zr = 0, dr = 0, ddr = 0;
-    int j;
-    for (j = 0; j < road->n; j++) {
-        double th = road->k[j] * x, c = cos(th), sn = sin(th), a = road->a[j], k = road->k[j];
-        double cosl = c * road->cl[j] - sn * road->sl[j], sinl = sn * road->cl[j] + c * road->sl[j];
-        double cosr = c * road->cr[j] - sn * road->sr[j], sinr = sn * road->cr[j] + c * road->sr[j];
-        zl += a * cosl;
-        dl -= a * k * sinl;
-        ddl -= a * k * k * cosl;
-        zr += a * cosr;
-        dr -= a * k * sinr;
-        ddr -= a * k * k * cosr;
+    double x = fmod(s, road->period), u, t, h = road->dx;
+    int i, i1, tr, mask = road->n_grid - 1;
+    if (x < 0) x += road->period;
+    u = x / h;
+    i = (int)floor(u);
+    t = u - i;
+    i &= mask; /* x rounded up to the period is the first point again */
+    i1 = (i + 1) & mask;
+    for (tr = 0; tr < 2; tr++) {
+        double p0 = road->gz[tr][i], p1 = road->gz[tr][i1];
+        double m0 = road->gd1[tr][i] * h, m1 = road->gd1[tr][i1] * h;
+        double c0 = road->gd2[tr][i] * h * h, c1 = road->gd2[tr][i1] * h * h, dp = p1 - p0;
+        double a1 = m0, a2 = 0.5 * c0;
+        double a3 = 10.0 * dp - (6.0 * m0 + 4.0 * m1) - 0.5 * (3.0 * c0 - c1);
+        double a4 = -15.0 * dp + (8.0 * m0 + 7.0 * m1) + 0.5 * (3.0 * c0 - 2.0 * c1);
+        double a5 = 6.0 * dp - 3.0 * (m0 + m1) - 0.5 * (c0 - c1);
+        out->z[tr] = p0 + t * (a1 + t * (a2 + t * (a3 + t * (a4 + t * a5))));
+        out->d1[tr] = (a1 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) / h;
+        out->d2[tr] = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) / (h * h);
     }
-    out->z[0] = zl; out->d1[0] = dl; out->d2[0] = ddl;
-    out->z[1] = zr; out->d1[1] = dr; out->d2[1] = ddr;
 }
 
 /* --------------------------------------------------- deterministic inputs */
@@ -528,7 +639,7 @@ int cosim_initialize(cosim_values *v, const char *resource_location, char *msg, 
 void cosim_free(cosim_values *v) {
     Road *road = (Road *)v->user;
     if (!road) return;
-    free(road->k);
+    free(road->gz[0]);
     free(road->x);
     free(road);
     v->user = NULL;

@@ -417,6 +417,8 @@ BAD = [
     ({"random.harmonics": 50000, "random.period": 100.0}, "random.harmonics"),
     ({"profile": "gravel"}, "profile"),
     ({"random.tracks": "parallel"}, "random.tracks"),
+    ({"random.grid_step": 0.2}, "random.grid_step"),
+    ({"random.grid_step": 1e-4, "random.period": 1e6}, "random.grid_step"),
     ({"obstacle.sides": "middle"}, "obstacle.sides"),
     ({"profile": "brick", "obstacle.edge_length": 0.15}, "obstacle.edge_length"),
     ({"profile": "measured"}, "measured.file"),
@@ -442,3 +444,19 @@ def test_bad_measured_files_name_the_file_and_line(fmus, tmp_path):
     backwards.write_text("0,0,0\n1,0,0\n0.5,0,0\n")
     log = _failure(fmus["Road"], {"profile": "measured", "measured.file": str(backwards)})
     assert log is not None and "backwards.csv" in log and "line 3" in log
+
+
+def test_random_road_grid_converges_to_the_harmonic_sum(fmus):
+    # the same harmonics on grids 2x and 4x finer: the quintic interpolation error falls as step^6,
+    # so the default grid is within 1e-5 of the road's RMS of the (nearly exact) fine one
+    names = ["FL.z", "FR.z", "FL.dz"]
+    speed = 20.0 * (1 + 1 / 7)  # samples between the grid points
+    base = {"speed": speed, "random.period": 2000.0}
+    coarse = run_cs(fmus["Road"], {**base, "random.grid_step": 0.08}, 4000, 1e-3, names)
+    default = run_cs(fmus["Road"], base, 4000, 1e-3, names)
+    fine = run_cs(fmus["Road"], {**base, "random.grid_step": 0.0125}, 4000, 1e-3, names)
+    rms = np.sqrt(np.mean(fine**2, axis=0))
+    err_default = np.abs(default - fine).max(axis=0) / rms
+    err_coarse = np.abs(coarse - fine).max(axis=0) / rms
+    assert (err_default < 1e-5).all()
+    assert (err_coarse > 10 * err_default).all()  # the grid is really used: a coarser one is worse
