@@ -60,6 +60,7 @@ typedef struct {
 
     int derivatives_valid, outputs_valid, extension_ready;
     double *rod;               /* output derivatives of every derivative and computed real */
+    double *rod_seed;          /* its Jacobian seed, allocated once: the master's callbacks may be slow */
     int rod_valid;             /* rod is up to date (a master asks one output at a time) */
 } Instance;
 
@@ -466,7 +467,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     m->work = (double *)alloc(m, n_work, sizeof(double));
     m->next = (double *)alloc(m, INFO.n_discrete, sizeof(double));
     m->rod = (double *)alloc(m, INFO.n_states + INFO.n_computed, sizeof(double));
-    if (!m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du || !m->u0 || !m->role ||
+    m->rod_seed = (double *)alloc(m, INFO.n_states + INFO.n_inputs + 1, sizeof(double));
+    if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du || !m->u0 || !m->role ||
         !m->role_index || !m->work || !m->next || !m->rod) {
         fail(m, "fmi2Instantiate: out of memory");
         return NULL;
@@ -510,6 +512,7 @@ void fmi2FreeInstance(fmi2Component c) {
     release(m, m->work);
     release(m, m->next);
     release(m, m->rod);
+    release(m, m->rod_seed);
     release(m, m->instance_name);
     release(m, m->resources);
     release(m, m);
@@ -594,9 +597,12 @@ static fmi2Status check_vr(Instance *m, const char *fn, fmi2ValueReference vr, i
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     size_t k;
     GUARD("fmi2GetReal", ST_READABLE, -1);
-    if (nvr > 0 && (ensure_derivatives(m) != fmi2OK || ensure_outputs(m) != fmi2OK)) return fmi2Error;
+    if (nvr > 0 && ensure_extension(m) != fmi2OK) return fmi2Error;
     for (k = 0; k < nvr; k++) {
         if (check_vr(m, "fmi2GetReal", vr[k], INFO.n_real) != fmi2OK) return fmi2Error;
+        /* only what is asked for: a master reads outputs after every input it sets */
+        if (m->role[vr[k]] == ROLE_DERIVATIVE && ensure_derivatives(m) != fmi2OK) return fmi2Error;
+        if (m->role[vr[k]] == ROLE_COMPUTED && ensure_outputs(m) != fmi2OK) return fmi2Error;
         value[k] = m->v.r[vr[k]];
     }
     return fmi2OK;
@@ -1057,9 +1063,10 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                         INFO.reals[vr[k]].name);
         if (!isfinite(value[k]))
             return fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' is not finite", INFO.reals[vr[k]].name);
+        /* the output derivatives depend on the input rates: recomputed only if one changed */
+        if (m->du[m->role_index[vr[k]]] != value[k]) m->rod_valid = 0;
         m->du[m->role_index[vr[k]]] = value[k];
     }
-    m->rod_valid = 0;
     return fmi2OK;
 }
 
@@ -1079,13 +1086,11 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     if (ensure_derivatives(m) != fmi2OK) return fmi2Error;
     if (!m->rod_valid) {
         /* dy/dt = dy/dx * dx/dt + dy/du * du/dt + partial dy/dt, for all outputs at once */
-        seed = (double *)alloc(m, ns + INFO.n_inputs + 1, sizeof(double));
-        if (!seed) return fail(m, "fmi2GetRealOutputDerivatives: out of memory");
+        seed = m->rod_seed;
         for (k = 0; k < ns; k++) seed[k] = m->v.r[INFO.derivative_vr[k]];
         for (k = 0; k < INFO.n_inputs; k++) seed[ns + k] = m->du[k];
         seed[ns + INFO.n_inputs] = 1.0;
         cosim_jacobian_product(&m->v, seed, m->rod);
-        release(m, seed);
         m->rod_valid = 1;
     }
     status = fmi2OK;
