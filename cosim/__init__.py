@@ -6,8 +6,16 @@ resolves systems of FMUs, ``cosim.simulation`` runs them, ``cosim.analysis`` lin
 (modes, frequency response, spectral RMS on random roads).  ``errors`` and ``units`` serve all."""
 
 from .errors import CosimError, DeclarationError, ExportError, FMUError, UnitError  # noqa: E402
-from .modeling.model import Model  # noqa: E402
 from .version import __version__  # noqa: E402
+
+
+def __getattr__(name):
+    # Model imports sympy (half a second): a run of exported FMUs never needs it
+    if name == "Model":
+        from .modeling.model import Model
+
+        return Model
+    raise AttributeError(f"module 'cosim' has no attribute '{name}'")
 
 
 def export(model, out_dir=None, *, force=False):

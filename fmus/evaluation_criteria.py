@@ -127,10 +127,23 @@ COMFORT_CLASS_DESCRIPTION = (
 )
 
 
-def comfort_class(a_v):
-    """The class number of a_v [m/s2] (see COMFORT_CLASS_DESCRIPTION)."""
+def _bands(a_v):
     pieces = [(k + 1, a_v >= limit) for k, limit in reversed(list(enumerate(COMFORT_BANDS)))]
     return sp.Piecewise(*pieces, (0, True), evaluate=False)
+
+
+def comfort_class(a_v):
+    """The class number of a_v [m/s2] (see COMFORT_CLASS_DESCRIPTION).
+
+    A condition that contains a Piecewise (a_v holds the settling switch) is folded by sympy
+    into one large condition, which takes seconds on the filter expressions; the switch is
+    taken outside by hand instead: the class of a_v with the switch on, or with it off."""
+    switches = [p for p in a_v.atoms(sp.Piecewise) if len(p.args) == 2 and p.args[1].cond == True]  # noqa: E712
+    if len(switches) != 1:
+        return _bands(a_v)
+    (on, when), (off, _) = switches[0].args
+    return sp.Piecewise((_bands(a_v.xreplace({switches[0]: on})), when),
+                        (_bands(a_v.xreplace({switches[0]: off})), True), evaluate=False)
 
 
 def declare_comfort(model, evaluation, a_v, prefix="comfort"):

@@ -149,7 +149,7 @@ def digital_coefficients(section: Section, h):
         B2 = 0.0
     else:
         # the match frequency stays below 0.35 of the sampling rate, where phi2 is well away from 0
-        fm = sp.Min(section.match, 0.35 / h) if mod is sp else min(section.match, 0.35 / h)
+        fm = sp.Min(section.match, 0.35 / h, evaluate=False) if mod is sp else min(section.match, 0.35 / h)
         wm = 2 * math.pi * fm
         p1 = mod.sin(wm * h / 2) ** 2
         p0 = 1 - p1
@@ -157,8 +157,9 @@ def digital_coefficients(section: Section, h):
         B2 = (section.magnitude2(wm) * (A0 * p0 + A1 * p1 + A2 * p2) - B0 * p0 - B1 * p1) / p2
     r0, r1 = mod.sqrt(B0), mod.sqrt(B1)
     W = (r0 + r1) / 2
-    # W^2 + B2 is zero for a pure high-pass in exact arithmetic; rounding may make it -1e-16
-    root = mod.sqrt(sp.Max(0, W * W + B2) if mod is sp else max(0.0, W * W + B2))
+    # W^2 + B2 is zero for a pure high-pass in exact arithmetic; rounding may make it -1e-16.
+    # Min and Max unevaluated: sympy cannot order these symbolic terms but tries for seconds
+    root = mod.sqrt(sp.Max(0, W * W + B2, evaluate=False) if mod is sp else max(0.0, W * W + B2))
     b0 = (W + root) / 2
     return b0, (r0 - r1) / 2, W - b0, a1, a2
 

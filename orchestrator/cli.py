@@ -22,13 +22,12 @@ EXAMPLES = {
 
 
 def _export(args):
-    import fmus
-    from cosim import export
+    from cosim.modeling import registry
 
-    names = args.models or fmus.names()
+    names = args.models or registry.names()
     for name in names:
         t0 = time.perf_counter()
-        res = export(fmus.get(name), args.output, force=args.force)
+        res = registry.export_model(name, out_dir=args.output, force=args.force)
         state = "built" if res.rebuilt else "up to date"
         print(f"{res.path}  {state}  {res.path.stat().st_size / 1024:.0f} KiB  {time.perf_counter() - t0:.2f} s")
     return 0

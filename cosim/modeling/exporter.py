@@ -1,7 +1,10 @@
 """Declaration -> C -> shared library -> .fmu (FMI 2.0, Co-Simulation and Model Exchange).
 
 An export is cached: the FMU records the hash of everything it was built from,
-and an unchanged declaration is not rebuilt."""
+and an unchanged declaration is not rebuilt.  ``export_cached`` goes further for a
+model named by its source (a registered model or a user's file): a record beside the
+FMU ties the key of the declaring sources (source_key.py) to the FMU, so an FMU whose
+sources did not change is found without importing, let alone declaring, the model."""
 
 from __future__ import annotations
 
@@ -14,17 +17,19 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import fmpy
 
 from ..errors import ExportError
 from ..version import __version__
-from .codegen import model_source, vr_header
-from .layout import Layout, build
-from .model import Model
-from .model_description import model_description
+
+if TYPE_CHECKING:  # the code generators import sympy: only an actual export needs them
+    from .layout import Layout
+    from .model import Model
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
 RUNTIME_FILES = ("fmi2_runtime.c", "cosim_model.h")
@@ -55,6 +60,8 @@ def _compiler() -> str:
 
 
 def _sources(model: Model, lay: Layout) -> dict[str, str]:
+    from .codegen import model_source, vr_header
+
     files = {"model.c": model_source(lay), "model_vr.h": vr_header(lay)}
     for name in RUNTIME_FILES:
         files[name] = (RUNTIME_DIR / name).read_text()
@@ -92,6 +99,9 @@ def _documentation(lay: Layout) -> str:
 
 def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False) -> ExportResult:
     """Export ``model`` to ``out_dir/<name>.fmu``; skip the build if it is up to date."""
+    from .layout import build
+    from .model_description import model_description
+
     lay = build(model)
     files = _sources(model, lay)
     cc = _compiler()
@@ -144,6 +154,34 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             zf.writestr("documentation/index.html", _documentation(lay))
         os.replace(partial, target)  # atomic: parallel exports never see half an FMU
     return ExportResult(target, guid, rebuilt=True)
+
+
+SOURCE_RECORDS = ".by-source"  # beside the FMUs: one small JSON per source key
+
+
+def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.PathLike | None = None, *,
+                  force: bool = False) -> ExportResult:
+    """The FMU of the model ``load()`` returns, whose declaring sources have the key ``source``.
+
+    When an FMU was exported from the same sources and is still the one recorded, ``load`` is
+    not called; otherwise the model is declared and exported as ``export`` does."""
+    out = Path(out_dir) if out_dir is not None else default_fmu_dir()
+    record = out / SOURCE_RECORDS / f"{source[:40]}.json"
+    if not force:
+        try:
+            known = json.loads(record.read_text())
+            target = out / known["fmu"]
+            if known["source"] == source and _cached_key(target) == known["declaration_sha256"]:
+                return ExportResult(target, known["guid"], rebuilt=False)
+        except (OSError, KeyError, ValueError, TypeError):
+            pass
+    result = export(load(), out, force=force)
+    record.parent.mkdir(parents=True, exist_ok=True)
+    partial = record.with_suffix(f".{os.getpid()}.part")
+    partial.write_text(json.dumps({"source": source, "fmu": result.path.name, "guid": result.guid,
+                                   "declaration_sha256": _cached_key(result.path)}) + "\n")
+    os.replace(partial, record)  # atomic, as the FMU itself
+    return result
 
 
 def at_rest_parameters(fmu: str | os.PathLike) -> dict:

@@ -12,9 +12,14 @@ import sys
 from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import DeclarationError
-from .model import Model
+from . import source_key
+from .exporter import ExportResult, export_cached
+
+if TYPE_CHECKING:
+    from .model import Model  # imports sympy: only a model being declared needs it
 
 GROUP = "cosim.models"
 
@@ -48,6 +53,8 @@ def entry(name: str) -> EntryPoint:
 
 def get(name: str) -> Model:
     """The declared Model registered as ``name``."""
+    from .model import Model
+
     ep = entry(name)
     try:
         model = ep.load()
@@ -65,11 +72,9 @@ def is_file_reference(spec: str) -> bool:
 
 def from_file(spec: str, base_dir: Path | None = None) -> Model:
     """The Model named by ``"path/file.py:attribute"`` (attribute defaults to ``model``)."""
-    file, _, attribute = spec.partition(":")
-    attribute = attribute or "model"
-    path = Path(file)
-    if not path.is_absolute():
-        path = (base_dir or Path.cwd()) / path
+    from .model import Model
+
+    path, attribute = _file_path(spec, base_dir)
     if not path.is_file():
         raise DeclarationError(f"model file '{path}' does not exist")
     # a module name from the file's path, so two user files of the same name do not collide
@@ -90,6 +95,27 @@ def from_file(spec: str, base_dir: Path | None = None) -> Model:
         what = "has no attribute" if model is None else f"has a {type(model).__name__} as"
         raise DeclarationError(f"model file '{path}' {what} '{attribute}' (a cosim Model is needed)")
     return model
+
+
+def _file_path(spec: str, base_dir: Path | None) -> tuple[Path, str]:
+    file, _, attribute = spec.partition(":")
+    path = Path(file)
+    if not path.is_absolute():
+        path = (base_dir or Path.cwd()) / path
+    return path, attribute or "model"
+
+
+def export_model(spec: str, base_dir: Path | None = None, out_dir=None, *, force: bool = False) -> ExportResult:
+    """The FMU of a registered name or a file reference, declared only if its sources changed."""
+    if is_file_reference(spec):
+        path, attribute = _file_path(spec, base_dir)
+        if not path.is_file():
+            raise DeclarationError(f"model file '{path}' does not exist")
+        key = source_key.of_file(path, attribute)
+    else:
+        ep = entry(spec)
+        key = source_key.of_entry(ep.value)
+    return export_cached(key, lambda: resolve_model(spec, base_dir), out_dir, force=force)
 
 
 def resolve_model(spec: str, base_dir: Path | None = None) -> Model:

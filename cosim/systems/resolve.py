@@ -14,7 +14,6 @@ from fmpy import read_model_description
 from .. import units
 from ..errors import CosimError
 from ..modeling import registry
-from ..modeling.exporter import export
 from .spec import ALGORITHMS, ComponentSpec, ConnectionSpec, System
 
 
@@ -105,10 +104,9 @@ def _component_fmu(system: System, comp: ComponentSpec, fmu_dir) -> Path:
         raise system.error(f"component '{comp.name}': give 'fmu' (a path) or 'model' (a built-in name)")
     if comp.fmu is None:  # an SSP read back has both: the archive's FMU runs, the name is kept
         try:
-            model = registry.resolve_model(comp.model, system.base_dir)
+            return registry.export_model(comp.model, system.base_dir, fmu_dir).path
         except CosimError as exc:
             raise system.error(f"component '{comp.name}': {exc}") from None
-        return export(model, fmu_dir).path
     path = Path(comp.fmu)
     if not path.is_absolute():
         path = system.base_dir / path

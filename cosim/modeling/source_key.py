@@ -1,0 +1,140 @@
+"""A key of everything a model declaration is built from, computed without importing it.
+
+Declaring a model (building its sympy expressions) can take seconds; reading its source files
+takes milliseconds.  The key hashes the declaring module, every module of the same package it
+imports (found by reading ``import`` statements, also inside functions, never by running them),
+the C and header files beside them, the framework's modeling code and C runtime, the versions
+of the libraries that generate the code, and the compiler.  An FMU exported from the same key
+is the same FMU.  An import made by computing a module name at run time is not seen; such a
+declaration should be exported with ``force``."""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import os
+from functools import lru_cache
+from importlib.machinery import PathFinder
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from ..version import __version__
+
+COSIM_DIR = Path(__file__).resolve().parents[1]
+# the part of the framework a declaration and its export depend on
+FRAMEWORK = [COSIM_DIR / "modeling", COSIM_DIR / "errors.py", COSIM_DIR / "units.py", COSIM_DIR / "version.py",
+             COSIM_DIR / "__init__.py"]
+GENERATORS = ("sympy", "numpy", "fmpy")  # sympy prints the C, numpy may compute values, fmpy ships the headers
+EXTENSIONS = (".c", ".h")
+
+
+def _find(name: str) -> Path | None:
+    """The file of module ``name`` (a package's __init__.py), without importing any package."""
+    top, *rest = name.split(".")
+    try:
+        spec = importlib.util.find_spec(top)  # a top-level name imports nothing
+    except (ImportError, ValueError):
+        return None
+    for k in range(len(rest)):
+        if spec is None or not spec.submodule_search_locations:
+            return None
+        spec = PathFinder.find_spec(".".join([top, *rest[: k + 1]]), list(spec.submodule_search_locations))
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    """Absolute names of the modules ``path`` (module ``module``) may import, and their parents."""
+    tree = ast.parse(path.read_bytes(), str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1])
+                base = f"{base}.{node.module}" if node.module else base
+            else:
+                base = node.module or ""
+            names.add(base)
+            names.update(f"{base}.{alias.name}" for alias in node.names)  # a name may be a submodule
+    out = set()
+    for name in names:
+        parts = name.split(".")
+        out.update(".".join(parts[: k + 1]) for k in range(len(parts)))  # a package's __init__ runs first
+    return out
+
+
+def module_closure(module: str) -> list[Path]:
+    """The source files of ``module`` and of every module of its top-level package it imports."""
+    top = module.split(".")[0]
+    seen, files, todo = set(), {}, [module]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        path = _find(name)
+        if path is None:
+            continue
+        files[name] = path
+        todo += [n for n in _imports(path, name) if n.split(".")[0] == top and n not in seen]
+    return sorted(set(files.values()))
+
+
+def file_closure(path: Path) -> list[Path]:
+    """A user's model file and the files beside it it imports by name (``import helpers``)."""
+    path = path.resolve()
+    files, todo = set(), [path]
+    while todo:
+        p = todo.pop()
+        if p in files:
+            continue
+        files.add(p)
+        for name in _imports(p, p.stem):
+            candidate = p.parent / (name.replace(".", "/") + ".py")
+            if candidate.is_file():
+                todo.append(candidate)
+    return sorted(files)
+
+
+@lru_cache(maxsize=1)
+def _framework_digest() -> str:
+    digest = hashlib.sha256(f"cosim {__version__}\ncc {os.environ.get('CC', 'cc')}\n".encode())
+    for lib in GENERATORS:
+        try:
+            digest.update(f"{lib} {version(lib)}\n".encode())
+        except PackageNotFoundError:
+            digest.update(f"{lib} none\n".encode())
+    for entry in FRAMEWORK:
+        paths = sorted(p for p in entry.rglob("*") if p.suffix in (".py", *EXTENSIONS)) if entry.is_dir() else [entry]
+        for p in paths:
+            name = p.relative_to(COSIM_DIR) if p.is_relative_to(COSIM_DIR) else p  # same key in any checkout
+            digest.update(str(name).encode() + b"\0" + p.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def key(files: list[Path], what: str) -> str:
+    """The key of a declaration ``what`` (its module:attribute) made from ``files``."""
+    digest = hashlib.sha256(f"{_framework_digest()}\n{what}\n".encode())
+    extra = set()
+    for p in files:
+        extra.update(q for q in p.parent.iterdir() if q.suffix in EXTENSIONS)
+    for p in sorted(set(files) | extra):
+        digest.update(str(p).encode() + b"\0" + p.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def of_entry(value: str) -> str:
+    """The key of an entry point ``module:attribute``."""
+    module = value.partition(":")[0].strip()
+    return key(module_closure(module), value)
+
+
+def of_file(path: Path, attribute: str) -> str:
+    """The key of ``attribute`` in a user's model file."""
+    return key(file_closure(path), f"{path.resolve()}:{attribute}")
