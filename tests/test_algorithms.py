@@ -205,3 +205,20 @@ def test_compiled_loop_records_integer_and_boolean_outputs_like_the_python_loop(
     fast = simulate(rig, record=record, fast=True, stop_time=0.5)
     assert np.array_equal(slow.values, fast.values)
     assert set(np.unique(fast["tire.contact"])) == {1.0}
+
+
+@pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("jacobi", True)])
+def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, extrapolate):
+    # 10 FMUs with feedthrough between body and corners: the plans the algorithms build
+    # (step order, refreshed and end-of-step inputs) reach every branch of the compiled loop
+    from fmus.vehicles import layout
+    from orchestrator.systems import vehicle_system
+
+    system = vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4, "speed": 20.0},
+                            evaluation=False, stop_time=0.2)
+    resolved = resolve(system, fmu_dir)
+    record = ["body.heave.a", "body.pitch.a", "FL.travel", "RR_tire.tire.F"]
+    slow = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record, fast=False)
+    fast = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record, fast=True)
+    assert np.abs(slow["body.heave.a"]).max() > 1e-3  # the road moves the body
+    assert np.array_equal(slow.values, fast.values)

@@ -18,6 +18,7 @@ from abc import ABC, abstractmethod
 
 from ..errors import CosimError
 from .execution import Execution, Slave, upstream_links
+from .fastloop import LoopPlan
 
 
 class Algorithm(ABC):
@@ -34,6 +35,15 @@ class Algorithm(ABC):
 
     def prepare(self, ex: Execution) -> None:
         """Called once after initialization."""
+
+    def loop_plan(self, ex: Execution) -> LoopPlan | None:
+        """What the compiled loop runs for this algorithm (after ``prepare``), or None when
+        only the Python loop can run it; the two give the same numbers bit for bit."""
+        return None
+
+    @staticmethod
+    def _real_links_only(ex: Execution) -> bool:
+        return all(link.type == "Real" for link in ex.links)  # the compiled loop moves doubles
 
     @abstractmethod
     def step(self, ex: Execution, n: int, t0: float) -> None:
@@ -65,6 +75,11 @@ class Jacobi(Algorithm):
             if n % slave.step_multiple == 0:
                 self._do_step(slave, t, slave.step_multiple * self.h)
 
+    def loop_plan(self, ex):
+        if not self._real_links_only(ex):
+            return None
+        return LoopPlan(self.h, self.extrapolate, self.simultaneous)
+
 
 class GaussSeidel(Algorithm):
     name = "gauss-seidel"
@@ -73,6 +88,12 @@ class GaussSeidel(Algorithm):
         self.order = step_order(ex)
         self.inputs = {s.name: upstream_links(ex.order, s) for s in self.order}
         self.into = {s.name: [l for l in ex.order if l.dst is s and l.type == "Real"] for s in self.order}
+
+    def loop_plan(self, ex):
+        if not self._real_links_only(ex):
+            return None
+        return LoopPlan(self.h, self.extrapolate, self.simultaneous, order=[s.name for s in self.order],
+                        refresh=self.inputs, into=self.into)
 
     def step(self, ex, n, t0):
         t = t0 + n * self.h

@@ -79,10 +79,11 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
             for j, (get, vr) in enumerate(getters):
                 data[row, j] = get(vr)[0]
 
-        if fast and not drives and _fast_path_applies(algorithm, ex):
+        plan = algorithm.loop_plan(ex) if fast and not drives else None
+        if plan is not None:
             from .fastloop import run_fixed_step
 
-            run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress)
+            run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
         elif algorithm.variable_step:
             if drives:
                 raise CosimError("inputs driven from Python need a fixed-step algorithm")
@@ -110,12 +111,6 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
     frame = pd.DataFrame(data, columns=keys)
     frame.insert(0, "time", t0 + np.arange(n_out) * every * h)
     return frame
-
-
-def _fast_path_applies(algorithm, ex) -> bool:
-    """The compiled loop covers fixed-step Jacobi and Gauss-Seidel over Real connections."""
-    return (not algorithm.variable_step and type(algorithm) in (algorithms.Jacobi, algorithms.GaussSeidel)
-            and all(link.type == "Real" for link in ex.links))
 
 
 def write_results(frame: pd.DataFrame, path: str | Path) -> Path:

@@ -1,7 +1,10 @@
 """The compiled fixed-step loop: master_loop.c, built once with the system C compiler.
 
-Connections and probes are flattened into index arrays and the FMUs' own
-function pointers are handed to C, so a whole simulation is one ctypes call."""
+An algorithm that the loop can run describes itself as a ``LoopPlan`` (its
+``loop_plan``); connections and probes are flattened into index arrays and the FMUs'
+own function pointers are handed to C, so a whole simulation is one ctypes call.
+The Python loop (the algorithms' ``step``) stays the specification: the compiled
+loop gives the same numbers bit for bit."""
 
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from ctypes import (
     cast,
     create_string_buffer,
 )
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...errors import ExportError, FMUError
@@ -30,6 +34,26 @@ SOURCE = Path(__file__).with_name("master_loop.c")
 _lib = None
 
 PROGRESS = CFUNCTYPE(None, c_double)
+
+
+@dataclass
+class LoopPlan:
+    """What the compiled loop runs each base step h, after the exchange at t (values in
+    dependency order, then output derivatives as input rates when ``extrapolate``).
+
+    Without ``order`` every slave steps from the values at t (Jacobi).  With ``order`` the
+    slaves step one after the other (Gauss-Seidel): before its step a slave gets fresh
+    values through the links ``refresh[name]`` (interpolated from its last value to a source
+    already at t + h when ``extrapolate`` and it can interpolate), and after it, with
+    ``extrapolate``, the links ``into[name]`` with a non-zero rate set its inputs to their
+    values at t + h."""
+
+    h: float
+    extrapolate: bool
+    simultaneous: bool = False  # the exchange reads every output before writing any input
+    order: list[str] | None = None
+    refresh: dict[str, list] = field(default_factory=dict)
+    into: dict[str, list] = field(default_factory=dict)
 
 
 class Plan(Structure):
@@ -46,6 +70,7 @@ class Plan(Structure):
         ("gauss_seidel", c_int), ("extrapolate", c_int), ("simultaneous", c_int),
         ("gs_order", POINTER(c_int)), ("gs_start", POINTER(c_int)), ("gs_count", POINTER(c_int)),
         ("gs_links", POINTER(c_int)),
+        ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_type", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
         ("h", c_double), ("t0", c_double), ("n_steps", c_long), ("every", c_int),
@@ -83,10 +108,18 @@ def _fn(slave, name):
     return slave.fmu.function_address(name)
 
 
-def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=None):
-    """Run ``algorithm`` (Jacobi or GaussSeidel) in C, filling ``data`` (rows x probes) in place."""
-    from ..algorithms import GaussSeidel
+def _slices(slaves, index, lists, link_index):
+    """Per slave (by index) its start and count in one flat array of link indices."""
+    starts, counts, flat = [0] * len(slaves), [0] * len(slaves), []
+    for s in slaves:
+        ks = [link_index[id(l)] for l in lists.get(s.name, [])]
+        starts[index[s.name]], counts[index[s.name]] = len(flat), len(ks)
+        flat += ks
+    return starts, counts, flat
 
+
+def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progress=None):
+    """Run ``plan`` on the execution in C, filling ``data`` (rows x probes) in place."""
     lib = _library()
     slaves = list(ex.slaves.values())
     index = {s.name: i for i, s in enumerate(slaves)}
@@ -121,18 +154,15 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
     p.l_last = arr(c_double, [l.last for l in links])
     p.l_rate = arr(c_double, [l.rate for l in links])
     p.advanced = arr(c_int, [0] * len(slaves))
-    p.gauss_seidel = int(isinstance(algorithm, GaussSeidel))
-    p.extrapolate = int(algorithm.extrapolate)
-    p.simultaneous = int(algorithm.simultaneous)
-    if p.gauss_seidel:
-        order = algorithm.order
-        starts, counts, flat = [0] * len(slaves), [0] * len(slaves), []
-        for s in slaves:
-            ks = [link_index[id(l)] for l in algorithm.inputs[s.name]]
-            starts[index[s.name]], counts[index[s.name]] = len(flat), len(ks)
-            flat += ks
-        p.gs_order = arr(c_int, [index[s.name] for s in order])
+    p.gauss_seidel = int(plan.order is not None)
+    p.extrapolate = int(plan.extrapolate)
+    p.simultaneous = int(plan.simultaneous)
+    if plan.order is not None:
+        p.gs_order = arr(c_int, [index[name] for name in plan.order])
+        starts, counts, flat = _slices(slaves, index, plan.refresh, link_index)
         p.gs_start, p.gs_count, p.gs_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
+        starts, counts, flat = _slices(slaves, index, plan.into, link_index)
+        p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
     p.n_probes = len(probes)
     p.p_slave = arr(c_int, [index[pr.component] for pr in probes])
     p.p_vr = arr(c_uint, [pr.vr for pr in probes])
@@ -140,7 +170,7 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
     p.p_type = arr(c_int, [types[pr.type] for pr in probes])
     p.get_integer = arr(c_void_p, [_fn(s, "fmi2GetInteger") for s in slaves])
     p.get_boolean = arr(c_void_p, [_fn(s, "fmi2GetBoolean") for s in slaves])
-    p.h, p.t0, p.n_steps, p.every = algorithm.h, t0, n_steps, every
+    p.h, p.t0, p.n_steps, p.every = plan.h, t0, n_steps, every
     out = (c_double * max(1, data.size))()
     p.out = out
     callback = PROGRESS(progress) if progress else PROGRESS()

@@ -1,7 +1,8 @@
 /* Fixed-step master loop over FMI 2.0 Co-Simulation slaves, called once per
- * simulation from Python (cosim/fastloop/__init__.py) so that no Python runs
- * between steps.  It does exactly what algorithms.Jacobi / GaussSeidel and
- * Execution.exchange do, on connections flattened into index arrays. */
+ * simulation from Python (cosim/simulation/fastloop/__init__.py) so that no Python
+ * runs between steps.  It does exactly what the plan of algorithms.Jacobi /
+ * GaussSeidel and Execution.exchange describe, on connections flattened into index
+ * arrays. */
 #include <stddef.h>
 #include <stdio.h>
 
@@ -35,6 +36,8 @@ typedef struct {
     const int *gs_order;              /* slave indices */
     const int *gs_start, *gs_count;   /* per slave: its slice of gs_links */
     const int *gs_links;              /* link indices, dependency order */
+    const int *into_start, *into_count; /* per slave: its slice of into_links */
+    const int *into_links;            /* the Real links into each slave, dependency order */
 
     int n_probes;
     const int *p_slave;
@@ -154,10 +157,10 @@ static int gauss_seidel(plan *p, long n, double t) {
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
         if (p->extrapolate) /* its inputs at the end of the step, for outputs with feedthrough */
-            for (k = 0; k < p->n_links; k++)
-                if (p->l_dst[k] == s && p->l_rate[k] != 0.0 &&
-                    (rc = write_value(p, k, p->l_last[k] + p->l_rate[k] * h, t)))
-                    return rc;
+            for (j = 0; j < p->into_count[s]; j++) {
+                k = p->into_links[p->into_start[s] + j];
+                if (p->l_rate[k] != 0.0 && (rc = write_value(p, k, p->l_last[k] + p->l_rate[k] * h, t))) return rc;
+            }
     }
     return 0;
 }
