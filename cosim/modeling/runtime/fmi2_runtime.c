@@ -1141,7 +1141,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         return fail_hard(m, "%s: a state became non-finite during the step from t = %.17g s", INFO.model_name, t0);
     }
     if (check_finite(m, INFO.discrete_vr, INFO.n_discrete, "discrete state") != fmi2OK) return fmi2Error;
-    if (ensure_derivatives(m) != fmi2OK || ensure_outputs(m) != fmi2OK) return fmi2Error;
+    /* outputs and derivatives are evaluated (and checked) when read: a master usually sets
+     * new inputs first, which would make them stale */
     return fmi2OK;
 }
 
