@@ -1,14 +1,20 @@
 """Benchmark (on demand): four-corner vehicle, road and evaluation, 100 s at 1 ms, here and in Ecos.
 
-    python bench/vehicle_100s.py [--stop 100] [--harmonics 1000]
+    python bench/vehicle_100s.py [--stop 100] [--harmonics 1000] [--no-ecos] [--no-cli]
 
-Both engines run the same SSP archive with the same algorithm (Jacobi, Ecos's
-simultaneous exchange, no extrapolation) and step; the script reports wall time,
-real-time factor, time per FMU step and the largest relative difference of the
-body heave acceleration, then the same for this engine's Gauss-Seidel with
-extrapolation (its default)."""
+Both engines run the same SSP archive with the same step.  Ecos exchanges the Jacobi way
+(all outputs read, then all inputs written, no extrapolation): this engine's
+jacobi-simultaneous without extrapolation is the same algorithm, and the two agree to
+rounding.  The table also gives this engine's default (Gauss-Seidel with extrapolation) and
+the same without extrapolation, each as a whole simulate() call (instantiation, the road's
+synthesis and initialization included), and the way a user runs it: `cosim run` on the SSP
+with the default algorithm, from process start to the results file (every output of every
+component at every step, as the CLI records by default).  CPU times are printed beside wall
+times: on a shared machine the wall time includes waiting for a core."""
 
 import argparse
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,47 +27,70 @@ from fmus.vehicles import layout
 from orchestrator.systems import vehicle_system
 
 
+def timed(fn):
+    w, c = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - w, time.process_time() - c
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--stop", type=float, default=100.0)
     ap.add_argument("--harmonics", type=int, default=1000)
+    ap.add_argument("--no-ecos", action="store_true")
+    ap.add_argument("--no-cli", action="store_true")
     args = ap.parse_args()
     h = 1e-3
     n = int(round(args.stop / h))
     system = vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 3, "speed": 20.0,
                                                                      "random.harmonics": args.harmonics},
                             stop_time=args.stop, step_size=h)
+    rows = []
+    probe = "body.heave.a"
     with tempfile.TemporaryDirectory() as tmp:
         ssp = write_ssp(system, Path(tmp) / "vehicle.ssp")
         resolved = resolve(load_system(ssp))
         n_fmus = len(resolved.fmus)
-        probe = "body.heave.a"
-        t0 = time.perf_counter()
-        ours = simulate(resolved, algorithm=algorithms.make("jacobi-simultaneous", h, False), record=[probe])
-        t_ours = time.perf_counter() - t0
-        import ecospy
+        for label, name, extrapolate in (("default: Gauss-Seidel + extrapolation", "gauss-seidel", True),
+                                         ("Gauss-Seidel, inputs held", "gauss-seidel", False),
+                                         ("Jacobi simultaneous (Ecos's algorithm)", "jacobi-simultaneous", False)):
+            df, wall, cpu = timed(lambda: simulate(resolved, algorithm=algorithms.make(name, h, extrapolate),
+                                                   record=[probe]))
+            rows.append((f"this engine, {label}", wall, cpu))
+            if name == "jacobi-simultaneous":
+                ours_jacobi, heave_ours = wall, df[probe].iloc[-1]
+            elif extrapolate:
+                ours_default = wall
+            else:
+                ours_held = wall
+        if not args.no_ecos:
+            import ecospy
 
-        t0 = time.perf_counter()
-        with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
-            sim.init(parameter_set="initialValues")
-            t_init = time.perf_counter() - t0
-            t1 = time.perf_counter()
-            sim.step(n)
-            t_steps = time.perf_counter() - t1
-            heave_end = sim.get_real("body::heave.a")
-        t_ecos = time.perf_counter() - t0
-        diff = abs(ours[probe].iloc[-1] - heave_end) / max(abs(heave_end), 1e-12)
-        t0 = time.perf_counter()
-        simulate(resolved, algorithm=algorithms.make("gauss-seidel", h, True), record=[probe])
-        t_gs = time.perf_counter() - t0
+            def ecos():
+                with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
+                    sim.init(parameter_set="initialValues")
+                    sim.step(n)
+                    return sim.get_real("body::heave.a")
+
+            heave_ecos, t_ecos, c_ecos = timed(ecos)
+            rows.append(("Ecos, same SSP, same step", t_ecos, c_ecos))
+        if not args.no_cli:
+            out = Path(tmp) / "run.parquet"
+            cosim = Path(sys.executable).with_name("cosim")  # the installed command, as a user types it
+            cmd = [str(cosim) if cosim.exists() else "cosim", "run", str(ssp), "-o", str(out)]
+            _, wall, _ = timed(lambda: subprocess.run(cmd, check=True, capture_output=True))
+            rows.append(("`cosim run vehicle.ssp` (process start to file)", wall, float("nan")))
     print(f"{n_fmus} FMUs, {n} steps of {h * 1e3:g} ms, road with {args.harmonics} harmonics")
-    print(f"{'engine':38s} {'wall [s]':>9s} {'RTF':>7s} {'us/FMU step':>12s}")
-    for label, wall in (("this engine, Jacobi (simultaneous)", t_ours), ("Ecos (same SSP, same step)", t_ecos),
-                        ("this engine, Gauss-Seidel + extrap.", t_gs)):
-        print(f"{label:38s} {wall:9.2f} {args.stop / wall:7.1f} {wall / n / n_fmus * 1e6:12.2f}")
-    print(f"Ecos: {t_init:.2f} s to load and initialize, {t_steps:.2f} s to step")
-    print(f"ratio Ecos / this engine (same algorithm): {t_ecos / t_ours:.2f}")
-    print(f"final body heave acceleration, relative difference: {diff:.2e}")
+    print("| run | wall [s] | CPU [s] | real-time factor | us per FMU step |")
+    print("|---|---|---|---|---|")
+    for label, wall, cpu in rows:
+        print(f"| {label} | {wall:.2f} | {cpu:.2f} | {args.stop / wall:.0f} | {wall / n / n_fmus * 1e6:.2f} |")
+    print(f"extrapolation costs {ours_default / ours_held:.2f}x the held inputs (Gauss-Seidel, wall)")
+    if not args.no_ecos:
+        print(f"Ecos / this engine, same algorithm: {t_ecos / ours_jacobi:.2f}x (wall); "
+              f"Ecos / this engine's default: {t_ecos / ours_default:.2f}x")
+        print(f"final body heave acceleration, relative difference: "
+              f"{abs(heave_ours - heave_ecos) / max(abs(heave_ecos), 1e-12):.2e}")
 
 
 if __name__ == "__main__":
