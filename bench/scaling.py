@@ -49,7 +49,7 @@ else:  # n copies, each on its own road (another seed)
 resolved = resolve(system)
 record = [f"{'v0_' if vehicles > 1 else ''}{k}" for k in ("body.heave.a", "body.pitch.a", "FL.travel")]
 out = {"fmus": len(resolved.fmus)}
-for label, t_end in (("short", %(h)r), ("long", stop)):
+for label, t_end in (("warm-up", %(h)r), ("short", %(h)r), ("long", stop)):  # warm-up: one-off costs
     w0, c0 = time.perf_counter(), time.process_time()
     simulate(resolved, algorithm=algorithms.make(algorithm, %(h)r, True), record=record, stop_time=t_end,
              output_interval=interval if t_end > %(h)r else None)

@@ -29,6 +29,7 @@ GENERATORS = ("sympy", "numpy", "fmpy")  # sympy prints the C, numpy may compute
 EXTENSIONS = (".c", ".h")
 
 
+@lru_cache(maxsize=None)
 def _find(name: str) -> Path | None:
     """The file of module ``name`` (a package's __init__.py), without importing any package."""
     top, *rest = name.split(".")
@@ -47,6 +48,11 @@ def _find(name: str) -> Path | None:
 
 def _imports(path: Path, module: str) -> set[str]:
     """Absolute names of the modules ``path`` (module ``module``) may import, and their parents."""
+    return _parsed_imports(path, module, path.stat().st_mtime_ns)
+
+
+@lru_cache(maxsize=None)  # the models of a package share most of their modules
+def _parsed_imports(path: Path, module: str, mtime_ns: int) -> frozenset[str]:
     tree = ast.parse(path.read_bytes(), str(path))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     names = set()
@@ -66,7 +72,7 @@ def _imports(path: Path, module: str) -> set[str]:
     for name in names:
         parts = name.split(".")
         out.update(".".join(parts[: k + 1]) for k in range(len(parts)))  # a package's __init__ runs first
-    return out
+    return frozenset(out)
 
 
 def module_closure(module: str) -> list[Path]:
