@@ -32,7 +32,7 @@ if TYPE_CHECKING:  # the code generators import sympy: only an actual export nee
     from .model import Model
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
-RUNTIME_FILES = ("fmi2_runtime.c", "cosim_model.h")
+RUNTIME_FILES = ("fmi2_runtime.c", "cosim_runtime.c", "cosim_runtime.h", "cosim_model.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=default")
 
@@ -105,7 +105,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     lay = build(model)
     files = _sources(model, lay)
     cc = _compiler()
-    source_names = ["model.c", "fmi2_runtime.c"] + [s.name for s in model.c_sources]
+    source_names = ["model.c", "cosim_runtime.c", "fmi2_runtime.c"] + [s.name for s in model.c_sources]
 
     digest = hashlib.sha256()
     digest.update(f"cosim {__version__}\n{' '.join(CFLAGS)}\n".encode())
