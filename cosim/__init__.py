@@ -18,11 +18,11 @@ def __getattr__(name):
     raise AttributeError(f"module 'cosim' has no attribute '{name}'")
 
 
-def export(model, out_dir=None, *, force=False):
-    """Export a declared model to ``out_dir/<name>.fmu`` (see cosim.modeling.exporter.export)."""
+def export(model, out_dir=None, *, force=False, fmi_version=2):
+    """Export a declared model as an FMI 2.0 or 3.0 FMU (see cosim.modeling.exporter.export)."""
     from .modeling.exporter import export as _export
 
-    return _export(model, out_dir, force=force)
+    return _export(model, out_dir, force=force, fmi_version=fmi_version)
 
 
 def simulate(system, **options):

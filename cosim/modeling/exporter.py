@@ -1,4 +1,4 @@
-"""Declaration -> C -> shared library -> .fmu (FMI 2.0, Co-Simulation and Model Exchange).
+"""Declaration -> C -> shared library -> .fmu (FMI 2.0 or 3.0, Co-Simulation and Model Exchange).
 
 An export is cached: the FMU records the hash of everything it was built from,
 and an unchanged declaration is not rebuilt.  ``export_cached`` goes further for a
@@ -32,8 +32,14 @@ if TYPE_CHECKING:  # the code generators import sympy: only an actual export nee
     from .model import Model
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
-RUNTIME_FILES = ("fmi2_runtime.c", "cosim_runtime.c", "cosim_runtime.h", "cosim_model.h")
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+CORE_FILES = ("cosim_runtime.c", "cosim_runtime.h", "cosim_model.h")
+# per FMI version: its adapter of the runtime and the standard's headers (shipped inside FMPy)
+ADAPTERS = {2: "fmi2_runtime.c", 3: "fmi3_runtime.c"}
+FMI_HEADERS = {
+    2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
+FMI_VERSIONS = tuple(ADAPTERS)
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=default")
 
 
@@ -59,13 +65,13 @@ def _compiler() -> str:
     return cc
 
 
-def _sources(model: Model, lay: Layout) -> dict[str, str]:
+def _sources(model: Model, lay: Layout, fmi_version: int) -> dict[str, str]:
     from .codegen import model_source, vr_header
 
     files = {"model.c": model_source(lay), "model_vr.h": vr_header(lay)}
-    for name in RUNTIME_FILES:
+    for name in (ADAPTERS[fmi_version], *CORE_FILES):
         files[name] = (RUNTIME_DIR / name).read_text()
-    for name in FMI_HEADERS:
+    for name in FMI_HEADERS[fmi_version]:
         files[name] = (_fmi_header_dir() / name).read_text()
     for src in model.c_sources:
         if not src.is_file():
@@ -97,19 +103,48 @@ def _documentation(lay: Layout) -> str:
     )
 
 
-def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False) -> ExportResult:
-    """Export ``model`` to ``out_dir/<name>.fmu``; skip the build if it is up to date."""
-    from .layout import build
+def _description(lay: Layout, fmi_version: int, guid: str, source_names: list[str]) -> str:
     from .model_description import model_description
+    from .model_description3 import model_description3
 
+    if fmi_version == 3:
+        return model_description3(lay, guid)
+    return model_description(lay, guid, source_names)
+
+
+def _terminals(lay: Layout) -> str | None:
+    from .model_description3 import terminals
+
+    return terminals(lay)
+
+
+def fmu_path(model_name: str, out_dir: str | os.PathLike, fmi_version: int = 2) -> Path:
+    """Where ``export`` writes: FMI 2.0 as ``out_dir/<name>.fmu``, FMI 3.0 as
+    ``out_dir/fmi3/<name>.fmu`` (the file keeps the model's name; both versions can sit side by side)."""
+    out = Path(out_dir)
+    return (out / f"{model_name}.fmu") if fmi_version == 2 else (out / f"fmi{fmi_version}" / f"{model_name}.fmu")
+
+
+def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False,
+           fmi_version: int = 2) -> ExportResult:
+    """Export ``model`` as an FMI ``fmi_version`` (2 or 3) FMU with Co-Simulation and Model
+    Exchange (see ``fmu_path`` for where); skip the build if it is up to date."""
+    from .layout import build
+
+    if fmi_version not in FMI_VERSIONS:
+        raise ExportError(f"{model.name}: FMI version {fmi_version!r} is not one of {', '.join(map(str, FMI_VERSIONS))}")
     lay = build(model)
-    files = _sources(model, lay)
+    files = _sources(model, lay, fmi_version)
     cc = _compiler()
-    source_names = ["model.c", "cosim_runtime.c", "fmi2_runtime.c"] + [s.name for s in model.c_sources]
+    source_names = ["model.c", "cosim_runtime.c", ADAPTERS[fmi_version]] + [s.name for s in model.c_sources]
+    if fmi_version == 3:
+        from .model_description3 import build_description
+
+        files["buildDescription.xml"] = build_description(model.name, source_names)
 
     digest = hashlib.sha256()
     digest.update(f"cosim {__version__}\n{' '.join(CFLAGS)}\n".encode())
-    digest.update(model_description(lay, "@GUID@", source_names).encode())
+    digest.update(_description(lay, fmi_version, "@GUID@", source_names).encode())
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + files[name].encode() + b"\0")
     if model.at_rest:
@@ -117,11 +152,11 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     key = digest.hexdigest()
     guid = "{" + str(uuid.UUID(key[:32])) + "}"
     files["model.c"] = files["model.c"].replace("@GUID@", guid)
-    xml = model_description(lay, guid, source_names)
+    xml = _description(lay, fmi_version, guid, source_names)
 
-    out = Path(out_dir) if out_dir is not None else default_fmu_dir()
+    target = fmu_path(model.name, out_dir if out_dir is not None else default_fmu_dir(), fmi_version)
+    out = target.parent
     out.mkdir(parents=True, exist_ok=True)
-    target = out / f"{model.name}.fmu"
     if not force and _cached_key(target) == key:
         return ExportResult(target, guid, rebuilt=False)
 
@@ -138,6 +173,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             raise ExportError(f"{model.name}: the C compiler failed:\n{proc.stderr.strip()}\ncommand: {' '.join(cmd)}")
         meta = {
             "declaration_sha256": key,
+            "fmi_version": f"{fmi_version}.0",
             "generator": f"cosim {__version__}",
             "rk4_substep_nominal_s": lay.solver_max_step.start,
             "spectral_radius_nominal_1_per_s": lay.spectral_radius_nominal,
@@ -147,11 +183,15 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
         partial = out / f".{model.name}.fmu.{os.getpid()}.part"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
-            zf.write(binary, f"binaries/{fmpy.platform}/{model.name}.so")
+            # FMI 3.0 names platforms as tuples (x86_64-linux), FMI 2.0 as linux64
+            platform = fmpy.platform_tuple if fmi_version == 3 else fmpy.platform
+            zf.write(binary, f"binaries/{platform}/{model.name}.so")
             for name in sorted(files):
                 zf.write(src / name, f"sources/{name}")
             zf.writestr("resources/cosim.json", json.dumps(meta, indent=2) + "\n")
             zf.writestr("documentation/index.html", _documentation(lay))
+            if fmi_version == 3 and (term := _terminals(lay)) is not None:
+                zf.writestr("terminalsAndIcons/terminalsAndIcons.xml", term)
         os.replace(partial, target)  # atomic: parallel exports never see half an FMU
     return ExportResult(target, guid, rebuilt=True)
 
@@ -160,13 +200,14 @@ SOURCE_RECORDS = ".by-source"  # beside the FMUs: one small JSON per source key
 
 
 def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.PathLike | None = None, *,
-                  force: bool = False) -> ExportResult:
+                  force: bool = False, fmi_version: int = 2) -> ExportResult:
     """The FMU of the model ``load()`` returns, whose declaring sources have the key ``source``.
 
     When an FMU was exported from the same sources and is still the one recorded, ``load`` is
     not called; otherwise the model is declared and exported as ``export`` does."""
     out = Path(out_dir) if out_dir is not None else default_fmu_dir()
-    record = out / SOURCE_RECORDS / f"{source[:40]}.json"
+    suffix = "" if fmi_version == 2 else f".fmi{fmi_version}"  # FMI 2.0 records keep their names
+    record = out / SOURCE_RECORDS / f"{source[:40]}{suffix}.json"
     if not force:
         try:
             known = json.loads(record.read_text())
@@ -175,10 +216,10 @@ def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.Path
                 return ExportResult(target, known["guid"], rebuilt=False)
         except (OSError, KeyError, ValueError, TypeError):
             pass
-    result = export(load(), out, force=force)
+    result = export(load(), out, force=force, fmi_version=fmi_version)
     record.parent.mkdir(parents=True, exist_ok=True)
     partial = record.with_suffix(f".{os.getpid()}.part")
-    partial.write_text(json.dumps({"source": source, "fmu": result.path.name, "guid": result.guid,
+    partial.write_text(json.dumps({"source": source, "fmu": str(result.path.relative_to(out)), "guid": result.guid,
                                    "declaration_sha256": _cached_key(result.path)}) + "\n")
     os.replace(partial, record)  # atomic, as the FMU itself
     return result

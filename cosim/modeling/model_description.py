@@ -54,6 +54,20 @@ def _scalar(parent, slot: Slot):
     ET.SubElement(sv, slot.type, type_attrs)
 
 
+def unit_definitions(root, used_units: list[str]) -> None:
+    """<UnitDefinitions> (the same element in FMI 2.0 and 3.0): each unit in SI base units."""
+    if not used_units:
+        return
+    defs = ET.SubElement(root, "UnitDefinitions")
+    for name in used_units:
+        unit = units.parse(name)
+        u = ET.SubElement(defs, "Unit", {"name": name})
+        base = {k: str(e) for k, e in unit.base_units().items()}
+        if unit.factor != 1.0:
+            base["factor"] = repr(unit.factor)
+        ET.SubElement(u, "BaseUnit", base)
+
+
 def _unknown(parent, lay: Layout, slot: Slot, knowns):
     deps = lay.dependencies(slot, knowns)
     ET.SubElement(parent, "Unknown", {"index": str(slot.index), "dependencies": " ".join(str(d.index) for d in deps)})
@@ -90,16 +104,7 @@ def model_description(lay: Layout, guid: str, sources: list[str]) -> str:
         for name in sources:
             ET.SubElement(files, "File", {"name": name})
 
-    used_units = sorted({s.unit for s in lay.slots if s.type == REAL and s.unit})
-    if used_units:
-        defs = ET.SubElement(root, "UnitDefinitions")
-        for name in used_units:
-            unit = units.parse(name)
-            u = ET.SubElement(defs, "Unit", {"name": name})
-            base = {k: str(e) for k, e in unit.base_units().items()}
-            if unit.factor != 1.0:
-                base["factor"] = repr(unit.factor)
-            ET.SubElement(u, "BaseUnit", base)
+    unit_definitions(root, sorted({s.unit for s in lay.slots if s.type == REAL and s.unit}))
 
     cats = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES:
