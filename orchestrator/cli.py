@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 EXAMPLES = {
-    "export": "cosim export QuarterCar Tire -o build/fmus",
+    "export": "cosim export QuarterCar Tire -o build/fmus --fmi 2,3",
     "info": "cosim info build/fmus/QuarterCar.fmu",
     "validate": "cosim validate build/fmus/QuarterCar.fmu",
     "study": "cosim study lev -o results/lev",
@@ -24,13 +24,30 @@ EXAMPLES = {
 def _export(args):
     from cosim.modeling import registry
 
+    versions = _fmi_versions(args.fmi)
     names = args.models or registry.names()
     for name in names:
-        t0 = time.perf_counter()
-        res = registry.export_model(name, out_dir=args.output, force=args.force)
-        state = "built" if res.rebuilt else "up to date"
-        print(f"{res.path}  {state}  {res.path.stat().st_size / 1024:.0f} KiB  {time.perf_counter() - t0:.2f} s")
+        for version in versions:
+            t0 = time.perf_counter()
+            res = registry.export_model(name, out_dir=args.output, force=args.force, fmi_version=version)
+            state = "built" if res.rebuilt else "up to date"
+            print(f"{res.path}  FMI {version}.0  {state}  {res.path.stat().st_size / 1024:.0f} KiB  "
+                  f"{time.perf_counter() - t0:.2f} s")
     return 0
+
+
+def _fmi_versions(text):
+    """'2', '3' or '2,3' -> (2,), (3,), (2, 3)."""
+    from cosim.errors import ExportError
+    from cosim.modeling.exporter import FMI_VERSIONS
+
+    try:
+        versions = tuple(dict.fromkeys(int(v) for v in text.split(",")))
+    except ValueError:
+        versions = ()
+    if not versions or any(v not in FMI_VERSIONS for v in versions):
+        raise ExportError(f"--fmi {text!r}: give 2, 3 or 2,3")
+    return versions
 
 
 def _fmu_path(text):
@@ -47,11 +64,22 @@ def _fmu_path(text):
 def _info(args):
     from fmpy import read_model_description
 
-    md = read_model_description(str(_fmu_path(args.fmu)))
+    path = _fmu_path(args.fmu)
+    md = read_model_description(str(path))
     cs, me = md.coSimulation, md.modelExchange
+    fmi3 = md.fmiVersion.startswith("3")
     print(f"{md.modelName}  FMI {md.fmiVersion}  {md.guid}\n{md.description or ''}")
     print(f"interfaces: {'CS ' if cs else ''}{'ME' if me else ''}; event indicators: {md.numberOfEventIndicators}")
-    if cs:
+    if cs and fmi3:
+        flags = _fmi3_flags(path, "CoSimulation")
+        print(f"CS: variable step {cs.canHandleVariableCommunicationStepSize}, event mode {cs.hasEventMode}, "
+              f"output derivative order {cs.maxOutputDerivativeOrder}, FMU state {cs.canGetAndSetFMUstate}, "
+              f"directional derivatives {flags.get('providesDirectionalDerivatives', 'false') == 'true'}, "
+              f"adjoint derivatives {cs.providesAdjointDerivatives}")
+        terminals = _fmi3_terminals(path)
+        if terminals:
+            print("terminals: " + "; ".join(f"{name} ({', '.join(members)})" for name, members in terminals))
+    elif cs:
         print(f"CS: variable step {cs.canHandleVariableCommunicationStepSize}, interpolates inputs "
               f"{cs.canInterpolateInputs}, output derivative order {cs.maxOutputDerivativeOrder}, "
               f"FMU state {cs.canGetAndSetFMUstate}, directional derivatives {cs.providesDirectionalDerivative}")
@@ -61,6 +89,29 @@ def _info(args):
         print(f"  {v.name:<{width}}  {v.causality:<19} {v.type:<7} {v.unit or '':<6} "
               f"{'' if v.start is None else v.start!s:<12} {rng:<24} {v.description or ''}")
     return 0
+
+
+def _fmi3_flags(path, interface):
+    """Attributes of an FMI 3.0 interface element as written (FMPy does not read them all)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        el = ET.fromstring(zf.read("modelDescription.xml")).find(interface)
+    return dict(el.attrib) if el is not None else {}
+
+
+def _fmi3_terminals(path):
+    """[(terminal name, [member variable names])] of terminalsAndIcons.xml; [] when absent."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        if "terminalsAndIcons/terminalsAndIcons.xml" not in zf.namelist():
+            return []
+        root = ET.fromstring(zf.read("terminalsAndIcons/terminalsAndIcons.xml"))
+    return [(t.get("name"), [m.get("variableName") for m in t.findall("TerminalMemberVariable")])
+            for t in root.iter("Terminal")]
 
 
 def _validate(args):
@@ -192,8 +243,10 @@ def build_parser():
         sp.set_defaults(fn=fn)
         return sp
 
-    e = command("export", _export, "export component models as FMI 2.0 FMUs (CS and ME)")
+    e = command("export", _export, "export component models as FMI 2.0 and/or 3.0 FMUs (CS and ME)")
     e.add_argument("models", nargs="*", help="model names (default: all)")
+    e.add_argument("--fmi", default="2", metavar="VERSIONS",
+                   help="FMI version(s): 2, 3 or 2,3 (default 2); FMI 3.0 FMUs go to OUTPUT/fmi3/")
     e.add_argument("-o", "--output", default="build/fmus", help="output folder (default: build/fmus)")
     e.add_argument("--force", action="store_true", help="rebuild even if the FMU is up to date")
     i = command("info", _info, "show an FMU's variables, units and capabilities")

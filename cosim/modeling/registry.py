@@ -105,7 +105,8 @@ def _file_path(spec: str, base_dir: Path | None) -> tuple[Path, str]:
     return path, attribute or "model"
 
 
-def export_model(spec: str, base_dir: Path | None = None, out_dir=None, *, force: bool = False) -> ExportResult:
+def export_model(spec: str, base_dir: Path | None = None, out_dir=None, *, force: bool = False,
+                 fmi_version: int = 2) -> ExportResult:
     """The FMU of a registered name or a file reference, declared only if its sources changed."""
     if is_file_reference(spec):
         path, attribute = _file_path(spec, base_dir)
@@ -115,7 +116,7 @@ def export_model(spec: str, base_dir: Path | None = None, out_dir=None, *, force
     else:
         ep = entry(spec)
         key = source_key.of_entry(ep.value)
-    return export_cached(key, lambda: resolve_model(spec, base_dir), out_dir, force=force)
+    return export_cached(key, lambda: resolve_model(spec, base_dir), out_dir, force=force, fmi_version=fmi_version)
 
 
 def resolve_model(spec: str, base_dir: Path | None = None) -> Model:
