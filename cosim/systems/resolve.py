@@ -49,6 +49,22 @@ class ResolvedSystem:
         return _port(self.system, self.descriptions, key, None)
 
 
+# FMI 3.0 names its types by width; the engine's ports speak FMI 2.0's four type names, so that
+# an FMI 3.0 output connects to an FMI 2.0 input of the same kind
+FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+              "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
+
+
+def value_type(variable) -> str:
+    """'Real', 'Integer', 'Boolean', 'String' (or FMI 3.0's Binary, Clock) for a variable of FMI 2.0 or 3.0."""
+    return FMI3_TYPES.get(variable.type, variable.type)
+
+
+def binary_platform(md) -> str:
+    """The binaries/ folder an FMU of this FMI version has for this machine (linux64, x86_64-linux)."""
+    return fmpy.platform_tuple if md.fmiVersion.startswith("3") else fmpy.platform
+
+
 def resolve(system: System, fmu_dir: Path | None = None, compile_missing: bool = False) -> ResolvedSystem:
     """Turn every component into an FMU path and check the system against the FMUs."""
     if not system.components:
@@ -124,7 +140,8 @@ def _check_fmu(system: System, comp: ComponentSpec, path: Path, compile_missing:
         raise system.error(f"component '{comp.name}': '{path}' is not an FMU: {exc}") from None
     if md.coSimulation is None:
         raise system.error(f"component '{comp.name}': FMU '{path}' has no Co-Simulation interface")
-    binary = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    platform = binary_platform(md)
+    binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
     with zipfile.ZipFile(path) as zf:
         names = set(zf.namelist())
     if binary not in names:
@@ -134,7 +151,7 @@ def _check_fmu(system: System, comp: ComponentSpec, path: Path, compile_missing:
         else:
             hint = (" It ships its sources: load it with compile_missing=True (cosim run --compile) to build one."
                     if has_sources else " It ships no sources to build one from.")
-            raise system.error(f"component '{comp.name}': FMU '{path}' has no binary for {fmpy.platform}.{hint}")
+            raise system.error(f"component '{comp.name}': FMU '{path}' has no binary for {platform}.{hint}")
     return md
 
 
@@ -161,10 +178,11 @@ def _check_parameters(system: System, comp: ComponentSpec, md):
             raise system.error(f"component '{comp.name}': no variable '{key}' to set")
         if var.causality not in ("parameter", "input") and not (var.initial == "exact" and var.causality != "input"):
             raise system.error(f"component '{comp.name}': '{key}' is a {var.causality} and cannot be set")
-        expected = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}[var.type]
-        if isinstance(value, bool) and var.type != "Boolean" or not isinstance(value, expected):
+        type_ = value_type(var)
+        expected = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}.get(type_, ())
+        if isinstance(value, bool) and type_ != "Boolean" or not isinstance(value, expected):
             raise system.error(f"component '{comp.name}': '{key}' is {var.type}, got {value!r}")
-        if var.type in ("Real", "Integer"):
+        if type_ in ("Real", "Integer"):
             lo = float(var.min) if var.min is not None else None
             hi = float(var.max) if var.max is not None else None
             if (lo is not None and value < lo) or (hi is not None and value > hi):
@@ -182,6 +200,6 @@ def _port(system: System, descriptions, key: str, role) -> Port:
     for v in descriptions[comp].modelVariables:
         if v.name == var:
             unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None)
-            return Port(comp, var, v.causality, v.type, unit, v.valueReference)
+            return Port(comp, var, v.causality, value_type(v), unit, v.valueReference)
     raise system.error(f"{'connection ' + role + ' ' if role else ''}'{key}': component '{comp}' has no "
                        f"connector '{var}'")
