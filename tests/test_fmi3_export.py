@@ -17,6 +17,7 @@ from fmpy.validation import validate_fmu
 
 import fmus
 from cosim import export
+from cosim.errors import FMUError
 
 ALL = tuple(fmus.names())
 STOP = 0.3  # [s] long enough for every model's outputs to move, short enough to run all of them
@@ -266,7 +267,7 @@ def test_errors_are_those_of_the_fmi2_fmus(twins):
     with pytest.raises(FMICallException):
         three.fmu.doStep(0.0, 1e-3)
     assert "fmi3DoStep may not be called in state 'initialization mode'" in three.log
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMUError):
         three.set("m_w", -1.0)
     assert "QuarterCar: 'm_w' = -1 kg is outside its allowed range [0.01, 10000]" in three.log
     three.start()
@@ -276,7 +277,7 @@ def test_errors_are_those_of_the_fmi2_fmus(twins):
         ("tire.F", float("nan"), "'tire.F' may not be set to NaN"),
         ("time", 1.0, "'time' is computed by the model and cannot be set"),
     ]:
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMUError):
             three.set(name, value)
         assert message in three.log
     with pytest.raises(FMICallException):
@@ -292,6 +293,9 @@ def test_errors_are_those_of_the_fmi2_fmus(twins):
     with pytest.raises(FMICallException):
         two.fmu.doStep(0.0, 1e-3)
     assert "fmi2DoStep may not be called in state 'initialization mode'" in two.log
+    with pytest.raises(FMUError):
+        two.set("m_w", -1.0)
+    assert "QuarterCar: 'm_w' = -1 kg is outside its allowed range [0.01, 10000]" in two.log
     two.free()
 
 

@@ -21,11 +21,12 @@ class Slave:
         self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
                             for u in md.outputs}
         cs = md.coSimulation
-        self.can_interpolate = bool(cs.canInterpolateInputs)
         self.output_derivatives = (cs.maxOutputDerivativeOrder or 0) >= 1
         self.can_rollback = bool(cs.canGetAndSetFMUstate)
         self.tolerance = tolerance
         self.fmu = open_instance(name, path, md, tolerance=tolerance)
+        # how an FMU takes input rates depends on its FMI version: the adapter knows
+        self.can_interpolate = self.fmu.can_interpolate_inputs
         try:
             for key, value in parameters.items():
                 self.fmu.set(key, value)

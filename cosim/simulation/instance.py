@@ -12,7 +12,8 @@ master needs on top, as FMPy's own split of raw calls from Pythonic methods sugg
 
 Method names are the FMI function names without their prefix, as in FMPy, so the algorithms
 read like the standard.  ``open_instance`` picks the adapter from the model description's
-FMI version; the compiled loop takes its function pointers from ``function_address``."""
+FMI version (FMI 3.0: instance_fmi3.py); the compiled loop takes its function pointers from
+``function_address``, by their FMI 2.0 names, and calls them on ``component``."""
 
 from __future__ import annotations
 
@@ -31,18 +32,19 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import FMUError, FMUTerminated
+from .instance_base import LOG_KEPT, STATUS, FMUInstance
+from .instance_fmi3 import FMI3Instance
 
-STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
-LOG_KEPT = 100  # messages kept per instance: enough to explain a failure, bounded for long runs
 
 
-class FMI2Instance:
+class FMI2Instance(FMUInstance):
     """An FMI 2.0 instance (Co-Simulation, or Model Exchange with ``kind="ME"``) in initialization mode.
 
     ``messages`` holds the last (status, category, message) triples the FMU logged."""
 
     fmi_version = "2.0"
+    prefix = "fmi2"
 
     def __init__(self, name, path, md, *, kind="CS", tolerance=None, start_time=0.0, logging_on=False,
                  unzip_dir=None):
@@ -67,13 +69,9 @@ class FMI2Instance:
         self._call("enterInitializationMode")
         self.state = "initialization"
 
-    # ------------------------------------------------------------ log and errors
-
     def _recording_callbacks(self):
         def logger(env, instance, status, category, message):
-            self.messages.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
-                                  (category or b"").decode("utf-8", "replace"),
-                                  (message or b"").decode("utf-8", "replace")))
+            self._record(status, category, message)
 
         cb = fmi2CallbackFunctions()
         self._logger = fmi2CallbackLoggerTYPE(logger)  # C holds the pointer: keep the Python object alive
@@ -83,24 +81,9 @@ class FMI2Instance:
         return cb
 
     @property
-    def log(self) -> str:
-        return "\n".join(m for _, _, m in self.messages)
-
-    def _last_message(self) -> str:
-        for status, _, message in reversed(self.messages):
-            if status in ("error", "fatal", "discard", "warning"):
-                return f": {message}"
-        return f": {self.messages[-1][2]}" if self.messages else ""
-
-    def error(self, what: str, exc=None) -> FMUError:
-        status = f" ({STATUS[exc.status]})" if isinstance(exc, FMICallException) and 0 <= exc.status < 6 else ""
-        return FMUError(f"component '{self.name}': {what} failed{status}{self._last_message()}")
-
-    def _call(self, method, *args, **kwargs):
-        try:
-            return getattr(self.fmu, method)(*args, **kwargs)
-        except FMICallException as exc:
-            raise self.error(f"fmi2{method[0].upper()}{method[1:]}", exc) from None
+    def can_interpolate_inputs(self) -> bool:
+        """The FMU takes input derivatives (fmi2SetRealInputDerivatives) to extrapolate its inputs."""
+        return bool(self.md.coSimulation and self.md.coSimulation.canInterpolateInputs)
 
     # ------------------------------------------------------------ values
 
@@ -134,30 +117,7 @@ class FMI2Instance:
     def setRealInputDerivatives(self, vrs, orders, values):
         return self._call("setRealInputDerivatives", vrs, orders, values)
 
-    def set(self, name, value):
-        """Set a variable by name, whatever its type."""
-        var = self._variable(name)
-        try:
-            getattr(self.fmu, f"set{var.type}")([var.valueReference], [value])
-        except FMICallException as exc:
-            raise self.error(f"setting '{name}' = {value!r}", exc) from None
-
-    def get(self, name):
-        """A variable's value by name, whatever its type."""
-        var = self._variable(name)
-        return self._call(f"get{var.type}", [var.valueReference])[0]
-
-    def _variable(self, name):
-        try:
-            return self.vars[name]
-        except KeyError:
-            raise FMUError(f"component '{self.name}': no variable '{name}'") from None
-
     # ------------------------------------------------------------ life cycle
-
-    def exitInitializationMode(self):
-        self._call("exitInitializationMode")
-        self.state = "step" if self.kind == "CS" else "event"
 
     def doStep(self, t, h):
         """One communication step; raises FMUTerminated if the FMU ended the simulation there."""
@@ -201,19 +161,11 @@ class FMI2Instance:
     def component(self):
         return self.fmu.component
 
-    def free(self):
-        """Terminate where the standard allows it (not in initialization mode, not after an error), then free."""
-        if self.state in ("step", "event", "continuous"):
-            try:
-                self.fmu.terminate()
-            except FMICallException:
-                pass
-        self.fmu.freeInstance()
-        self.state = "freed"
-
 
 def open_instance(name, path, md, **options):
     """An instance of the FMU at ``path`` behind the adapter for its FMI version."""
     if md.fmiVersion.startswith("2."):
         return FMI2Instance(name, path, md, **options)
+    if md.fmiVersion.startswith("3."):
+        return FMI3Instance(name, path, md, **options)
     raise FMUError(f"component '{name}': FMI {md.fmiVersion} FMUs are not supported by this engine yet")

@@ -13,6 +13,7 @@ import pandas as pd
 
 from ..errors import CosimError
 from ..systems import ResolvedSystem, System, load_system, resolve
+from ..systems.resolve import value_type
 from . import algorithms
 from .execution import Execution
 
@@ -22,7 +23,7 @@ def default_record(resolved: ResolvedSystem) -> list[str]:
     keys = []
     for name, md in resolved.descriptions.items():
         keys += [f"{name}.{v.name}" for v in md.modelVariables
-                 if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+                 if v.causality == "output" and value_type(v) in ("Real", "Integer", "Boolean")]
     return keys
 
 

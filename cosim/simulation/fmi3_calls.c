@@ -1,0 +1,92 @@
+/* FMI 3.0 Co-Simulation calls with the FMI 2.0 signatures the compiled master
+ * loop (fastloop/master_loop.c) takes, so that loop drives FMI 2.0 and FMI 3.0
+ * slaves alike.  The FMI 3.0 adapter (instance_fmi3.py) fills one fmi3_calls
+ * per instance and hands out its address as the "component" and these
+ * functions as the function table.
+ *
+ * What differs from FMI 2.0: arrays carry their length twice, Booleans are
+ * bytes, fmi3DoStep reports the end of the simulation in an out-argument (here
+ * fmi2Discard, as an FMI 2.0 FMU would return), and an input's derivative is a
+ * variable of its own (declared with the derivative attribute). */
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "fmi3FunctionTypes.h"
+
+#define FMI2_DISCARD 2
+#define FMI2_ERROR 3
+
+typedef struct {
+    fmi3Instance instance;
+    fmi3DoStepTYPE *do_step;
+    fmi3GetFloat64TYPE *get_float64;
+    fmi3SetFloat64TYPE *set_float64;
+    fmi3GetInt32TYPE *get_int32;
+    fmi3GetBooleanTYPE *get_boolean;
+    fmi3GetOutputDerivativesTYPE *get_output_derivatives;
+    int n_input_derivatives;
+    const fmi3ValueReference *input_vr;      /* an input ... */
+    const fmi3ValueReference *derivative_vr; /* ... and the variable that is its derivative */
+} fmi3_calls;
+
+int fmi3_as_fmi2_do_step(void *c, double t, double h, int no_set_state_prior) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    bool event = false, terminate = false, early = false;
+    double last = t;
+    int status = s->do_step(s->instance, t, h, no_set_state_prior != 0, &event, &terminate, &early, &last);
+    if (status <= 1 && (terminate || early)) return FMI2_DISCARD;
+    return status;
+}
+
+int fmi3_as_fmi2_get_real(void *c, const unsigned *vr, size_t n, double *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    return s->get_float64(s->instance, vr, n, values, n);
+}
+
+int fmi3_as_fmi2_set_real(void *c, const unsigned *vr, size_t n, const double *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    return s->set_float64(s->instance, vr, n, values, n);
+}
+
+int fmi3_as_fmi2_get_integer(void *c, const unsigned *vr, size_t n, int *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    return s->get_int32(s->instance, vr, n, values, n);
+}
+
+int fmi3_as_fmi2_get_boolean(void *c, const unsigned *vr, size_t n, int *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    size_t k;
+    for (k = 0; k < n; k++) { /* one at a time: an fmi3Boolean is a byte, an fmi2Boolean an int */
+        bool b = false;
+        int status = s->get_boolean(s->instance, &vr[k], 1, &b, 1);
+        if (status > 1) return status;
+        values[k] = b ? 1 : 0;
+    }
+    return 0;
+}
+
+int fmi3_as_fmi2_get_real_output_derivatives(void *c, const unsigned *vr, size_t n, const int *order,
+                                             double *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    return s->get_output_derivatives(s->instance, vr, n, order, values, n);
+}
+
+int fmi3_as_fmi2_set_real_input_derivatives(void *c, const unsigned *vr, size_t n, const int *order,
+                                            const double *values) {
+    fmi3_calls *s = (fmi3_calls *)c;
+    size_t k;
+    int j;
+    for (k = 0; k < n; k++) {
+        int found = -1;
+        if (order[k] != 1) return FMI2_ERROR;
+        for (j = 0; j < s->n_input_derivatives; j++)
+            if (s->input_vr[j] == vr[k]) found = j;
+        if (found < 0) return FMI2_ERROR; /* the adapter offers the loop only inputs that have one */
+        {
+            int status = s->set_float64(s->instance, &s->derivative_vr[found], 1, &values[k], 1);
+            if (status > 1) return status;
+        }
+    }
+    return 0;
+}

@@ -1,0 +1,122 @@
+"""FMI 3.0 FMUs in this engine, alone or mixed with FMI 2.0 ones: the quarter car with an FMI 3.0
+corner equals the all-FMI-2.0 quarter car for every algorithm, in the compiled loop and in Python,
+from TOML and from SSP."""
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+import fmus
+from cosim import export, simulate
+from cosim.errors import FMUError
+from cosim.simulation import instance_fmi3
+from cosim.simulation.instance import open_instance
+from cosim.systems import load_system
+from cosim.systems.ssp import read_ssp, write_ssp
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBES = ["car.hub.z", "car.mount.F", "body.body.a", "tire.tire.F"]
+STOP = 0.3  # [s] of the quarter-car sweep: the road has moved the car by then
+
+
+def _quarter_car(fmu_dir, versions, algorithm="gauss-seidel"):
+    """systems/quarter_car.toml with the components named in ``versions`` exported as that FMI version."""
+    system = copy.deepcopy(load_system(ROOT / "systems" / "quarter_car.toml"))
+    system.experiment.stop_time = STOP
+    system.experiment.algorithm = algorithm
+    for name, comp in system.components.items():
+        comp.fmu = str(export(fmus.get(comp.model), fmu_dir, fmi_version=versions.get(name, 2)).path)
+    return system
+
+
+def _assert_same(a, b):
+    a, b = a[PROBES].to_numpy(), b[PROBES].to_numpy()
+    scale = np.maximum(1.0, np.max(np.abs(a), axis=0))
+    assert np.all(np.ptp(a, axis=0) > 0), "nothing moved: the comparison would prove nothing"
+    assert np.all(np.max(np.abs(a - b), axis=0) <= 1e-12 * scale)
+
+
+@pytest.fixture(scope="module")
+def reference(fmu_dir):
+    """The all-FMI-2.0 quarter car, per algorithm."""
+    return {alg: simulate(_quarter_car(fmu_dir, {}, alg), record=PROBES)
+            for alg in ("gauss-seidel", "jacobi", "jacobi-simultaneous", "adaptive")}
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi", "jacobi-simultaneous", "adaptive"])
+def test_fmi3_corner_among_fmi2_components_equals_all_fmi2(fmu_dir, reference, algorithm):
+    mixed = _quarter_car(fmu_dir, {"car": 3}, algorithm)
+    _assert_same(reference[algorithm], simulate(mixed, record=PROBES))
+
+
+def test_python_loop_equals_compiled_loop_with_fmi3(fmu_dir, reference):
+    mixed = _quarter_car(fmu_dir, {"car": 3})
+    _assert_same(reference["gauss-seidel"], simulate(mixed, record=PROBES, fast=False))
+
+
+def test_compiled_loop_takes_the_fmi3_calls_from_the_adapter(fmu_dir, monkeypatch):
+    asked = []
+    original = instance_fmi3.FMI3Instance.function_address
+
+    def spy(self, name):
+        asked.append(name)
+        return original(self, name)
+
+    monkeypatch.setattr(instance_fmi3.FMI3Instance, "function_address", spy)
+    simulate(_quarter_car(fmu_dir, {"car": 3}), record=PROBES, stop_time=0.01)
+    assert {"fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2SetRealInputDerivatives",
+            "fmi2GetRealOutputDerivatives"} <= set(asked)
+
+
+def test_all_fmi3_system_equals_all_fmi2(fmu_dir, reference):
+    every = {"road": 3, "tire": 3, "car": 3, "body": 3}
+    _assert_same(reference["gauss-seidel"], simulate(_quarter_car(fmu_dir, every), record=PROBES))
+
+
+def test_toml_names_an_fmi3_fmu(fmu_dir, reference, tmp_path):
+    corner = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+    text = (ROOT / "systems" / "quarter_car.toml").read_text().replace(
+        'model = "QuarterCar"', f'model = "QuarterCar"\nfmu = "{corner}"')
+    text = text.replace("stop_time = 5.0", f"stop_time = {STOP}")
+    path = tmp_path / "mixed.toml"
+    path.write_text(text)
+    system = load_system(path)
+    assert system.components["car"].fmu == str(corner)
+    _assert_same(reference["gauss-seidel"], simulate(system, record=PROBES, fmu_dir=fmu_dir))
+
+
+def test_ssp_with_fmi3_and_fmi2_components_round_trips(fmu_dir, reference, tmp_path):
+    ssp = write_ssp(_quarter_car(fmu_dir, {"car": 3, "road": 3}), tmp_path / "mixed.ssp")
+    back = read_ssp(ssp)
+    versions = {name: read_model_description(str(Path(c.fmu) if Path(c.fmu).is_absolute() else back.base_dir / c.fmu))
+                .fmiVersion for name, c in back.components.items()}
+    assert versions == {"road": "3.0", "tire": "2.0", "car": "3.0", "body": "2.0"}
+    _assert_same(reference["gauss-seidel"], simulate(back, record=PROBES))
+
+
+def test_fmi3_component_errors_name_the_fmi3_call_and_the_fmus_message(fmu_dir):
+    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+    inst = open_instance("car", path, read_model_description(str(path)))
+    with pytest.raises(FMUError, match=r"component 'car': setting 'm_w' = -1.0 failed \(error\): "
+                                       r"QuarterCar: 'm_w' = -1 kg is outside its allowed range"):
+        inst.set("m_w", -1.0)
+    inst.exitInitializationMode()
+    with pytest.raises(FMUError, match=r"fmi3DoStep from t = 0.5 s failed \(error\): fmi3DoStep: step starts at "
+                                       r"t = 0.5 s but the FMU is at t = 0"):
+        inst.doStep(0.5, 1e-3)
+    inst.free()
+
+
+def test_rates_go_to_the_derivative_inputs(fmu_dir):
+    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+    inst = open_instance("car", path, read_model_description(str(path)))
+    assert inst.can_interpolate_inputs
+    mount_z = inst.vars["mount.z"].valueReference
+    inst.setRealInputDerivatives([mount_z], [1], [0.25])
+    assert inst.get("der(mount.z)") == 0.25
+    with pytest.raises(FMUError, match=r"input mount.z has no order-2 derivative input"):
+        inst.setRealInputDerivatives([mount_z], [2], [1.0])
+    inst.free()
