@@ -1,5 +1,5 @@
 """FMI 3.0 FMUs in Ecos, an FMI master that is not FMPy: an SSP of FMI 3.0 components gives the
-results of the same SSP with FMI 2.0 components, and of this engine."""
+results of the same SSP with FMI 2.0 components, and of this engine on either."""
 
 import copy
 from pathlib import Path
@@ -50,7 +50,9 @@ def test_ssp_of_fmi3_components_runs_in_ecos_as_fmi2_and_here(fmu_dir, tmp_path)
         ssp = write_ssp(system, tmp_path / f"quarter_car_fmi{version}.ssp")
         runs[version] = _ecos(ssp)
     here = simulate(_system(fmu_dir, 2), record=PROBES)[PROBES].to_numpy()[1:]
+    here3 = simulate(_system(fmu_dir, 3), record=PROBES)[PROBES].to_numpy()[1:]
     scale = np.maximum(1.0, np.max(np.abs(here), axis=0))
     assert np.all(np.ptp(here, axis=0) > 0), "the road must move the car, or nothing is compared"
     assert np.all(np.max(np.abs(runs[3] - runs[2]), axis=0) <= 1e-12 * scale)
     assert np.all(np.max(np.abs(runs[3] - here), axis=0) <= 1e-12 * scale)
+    assert np.all(np.max(np.abs(here3 - here), axis=0) <= 1e-12 * scale)

@@ -82,7 +82,17 @@ def _sources(model: Model, lay: Layout, fmi_version: int) -> dict[str, str]:
     return files
 
 
-def _documentation(lay: Layout) -> str:
+FMI3_NOTE = (
+    "<h2>FMI 3.0</h2><p>Value references: the reals above keep theirs; integers, booleans and strings "
+    "follow them in that order, then <code>time</code>, one <code>event.indicator_N</code> per switch and "
+    "one input <code>der(u)</code> per continuous input <code>u</code>: Co-Simulation extrapolates "
+    "<code>u</code> linearly over a step with it (FMI 3.0 has no call for input derivatives). "
+    "The connectors are terminals in <code>terminalsAndIcons/terminalsAndIcons.xml</code>; "
+    "<code>sources/buildDescription.xml</code> lists what to compile.</p>"
+)
+
+
+def _documentation(lay: Layout, fmi_version: int = 2) -> str:
     rows = "\n".join(
         f"<tr><td>{html.escape(s.name)}</td><td>{s.causality}</td><td>{s.type}</td>"
         f"<td>{html.escape(s.unit)}</td><td>{'' if s.start is None else html.escape(str(s.start))}</td>"
@@ -99,7 +109,7 @@ def _documentation(lay: Layout) -> str:
         f"<h1>{html.escape(lay.model.name)}</h1><p>{html.escape(lay.model.description)}</p>"
         "<table border='1'><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>"
         f"<th>min</th><th>max</th><th>description</th></tr>{rows}</table><h2>Equations</h2><ul>{eqs}</ul>"
-        "</body></html>\n"
+        f"{FMI3_NOTE if fmi_version == 3 else ''}</body></html>\n"
     )
 
 
@@ -189,7 +199,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             for name in sorted(files):
                 zf.write(src / name, f"sources/{name}")
             zf.writestr("resources/cosim.json", json.dumps(meta, indent=2) + "\n")
-            zf.writestr("documentation/index.html", _documentation(lay))
+            zf.writestr("documentation/index.html", _documentation(lay, fmi_version))
             if fmi_version == 3 and (term := _terminals(lay)) is not None:
                 zf.writestr("terminalsAndIcons/terminalsAndIcons.xml", term)
         os.replace(partial, target)  # atomic: parallel exports never see half an FMU

@@ -1,0 +1,95 @@
+"""Benchmark (run on demand, not a test): FMI 2.0 vs FMI 3.0 export of the same declarations:
+FMU and binary sizes, export times, and the cost of one Co-Simulation doStep, raw (one ctypes call
+per step) and inside the engine's compiled loop (no Python between steps).
+
+    python bench/fmi_versions.py [--steps 20000] [Model ...]
+"""
+
+import argparse
+import time
+import zipfile
+from ctypes import byref
+from tempfile import TemporaryDirectory
+
+import fmpy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
+
+import fmus
+from cosim import export, simulate
+from cosim.systems import System
+
+MODELS = ("Tire", "QuarterCar", "QuarterBody", "VehicleBody", "Road", "EvaluationQuarter")
+H = 1e-3
+
+
+def raw_dostep_cost(path, steps):
+    """Seconds per doStep through the raw ctypes function of FMPy (includes the call overhead)."""
+    md = read_model_description(str(path))
+    three = md.fmiVersion.startswith("3")
+    cls = FMU3Slave if three else FMU2Slave
+    fmu = cls(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="bench")
+    if three:
+        fmu.instantiate()
+        fmu.enterInitializationMode(startTime=0.0)
+    else:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    comp = fmu.component
+    if three:
+        do_step = fmu.fmi3DoStep
+        flags = [byref(fmi3Boolean()) for _ in range(3)]
+        last = byref(fmi3Float64())
+        t0 = time.perf_counter()
+        for k in range(steps):
+            do_step(comp, k * H, H, True, *flags, last)
+    else:
+        do_step = fmu.fmi2DoStep
+        t0 = time.perf_counter()
+        for k in range(steps):
+            do_step(comp, k * H, H, 1)
+    elapsed = time.perf_counter() - t0
+    fmu.terminate()
+    fmu.freeInstance()
+    return elapsed / steps
+
+
+def loop_dostep_cost(path, steps):
+    """Seconds per step of a one-component system in the compiled loop (one output recorded at the end)."""
+    md = read_model_description(str(path))
+    out = next(v.name for v in md.modelVariables if v.causality == "output")
+    system = System.of({"m": str(path)}, [], stop_time=steps * H, step_size=H, algorithm="jacobi")
+    simulate(system, record=[f"m.{out}"], output_interval=steps * H)  # warm up: compiles the loop once
+    t0 = time.perf_counter()
+    simulate(system, record=[f"m.{out}"], output_interval=steps * H)
+    return (time.perf_counter() - t0) / steps
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("models", nargs="*", default=list(MODELS))
+    parser.add_argument("--steps", type=int, default=20_000)
+    args = parser.parse_args()
+    print(f"{'model':18s} FMI  export[s]  FMU[KiB]  binary[KiB]  doStep raw[us]  doStep in loop[us]")
+    with TemporaryDirectory() as tmp:
+        for name in args.models:
+            model = fmus.get(name)  # declared once: the export time is the exporter's alone
+            for version in (2, 3):
+                t0 = time.perf_counter()
+                res = export(model, tmp, force=True, fmi_version=version)
+                t_export = time.perf_counter() - t0
+                platform = fmpy.platform_tuple if version == 3 else fmpy.platform
+                with zipfile.ZipFile(res.path) as zf:
+                    so = zf.getinfo(f"binaries/{platform}/{name}.so").file_size
+                raw = raw_dostep_cost(res.path, args.steps)
+                loop = loop_dostep_cost(res.path, args.steps)
+                print(f"{name:18s} {version}.0  {t_export:9.2f}  {res.path.stat().st_size / 1024:8.1f}  "
+                      f"{so / 1024:11.1f}  {raw * 1e6:14.2f}  {loop * 1e6:18.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
