@@ -2,6 +2,7 @@
 twin, has exact directional and adjoint derivatives, restores a serialized state bit for bit,
 declares its connectors as terminals and refuses bad calls as the FMI 2.0 FMUs do."""
 
+import subprocess
 import zipfile
 from ctypes import c_double
 from pathlib import Path
@@ -37,7 +38,7 @@ def twins(fmu_dir):
 
 
 @pytest.mark.parametrize("name", ALL)
-def test_every_model_validates_as_fmi3(twins, name):
+def test_every_model_validates_as_fmi3(twins, name, tmp_path):
     path = twins[name][1]
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
@@ -45,6 +46,10 @@ def test_every_model_validates_as_fmi3(twins, name):
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
     assert f"binaries/{fmpy.platform_tuple}/{name}.so" in names
+    with zipfile.ZipFile(path) as zf:
+        so = zf.extract(f"binaries/{fmpy.platform_tuple}/{name}.so", tmp_path)
+    needed = subprocess.run(["readelf", "-d", so], capture_output=True, text=True, check=True).stdout
+    assert "(NEEDED)" in needed and "python" not in needed.lower()  # a native FMU: no libpython
     for f in ("sources/buildDescription.xml", "sources/fmi3_runtime.c", "sources/cosim_runtime.c",
               "sources/fmi3Functions.h", "documentation/index.html"):
         assert f in names

@@ -245,9 +245,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         if (r < VR_INT0) {
             if (cr_set_real(m, "fmi3SetFloat64", r, values[k]) != CR_OK) return fmi3Error;
         } else if (r >= VR_INPUT_DER0 && r < VR_END) {
-            /* an input derivative is an input: settable whenever inputs are, used from the next step on */
-            if (m->type != CS)
-                return (fmi3Status)cr_fail(m, "fmi3SetFloat64: input derivatives are used in Co-Simulation only");
+            /* an input derivative is an input: settable whenever inputs are, used by the next
+             * Co-Simulation step (Model Exchange keeps it and integrates the inputs it is given) */
             if (cr_set_input_derivative(m, "fmi3SetFloat64", (unsigned)INFO.input_vr[r - VR_INPUT_DER0], 1,
                                         values[k]) != CR_OK)
                 return fmi3Error;
