@@ -102,7 +102,8 @@ def _fmi3_flags(path, interface):
 
 
 def _fmi3_terminals(path):
-    """[(terminal name, [member variable names])] of terminalsAndIcons.xml; [] when absent."""
+    """[(terminal name, [member variable names])] of terminalsAndIcons.xml, nested terminals named
+    by their path (FL.mount); [] when absent."""
     import xml.etree.ElementTree as ET
     import zipfile
 
@@ -110,8 +111,19 @@ def _fmi3_terminals(path):
         if "terminalsAndIcons/terminalsAndIcons.xml" not in zf.namelist():
             return []
         root = ET.fromstring(zf.read("terminalsAndIcons/terminalsAndIcons.xml"))
-    return [(t.get("name"), [m.get("variableName") for m in t.findall("TerminalMemberVariable")])
-            for t in root.iter("Terminal")]
+    found = []
+
+    def walk(terminal, prefix):
+        name = prefix + terminal.get("name")
+        members = [m.get("variableName") for m in terminal.findall("TerminalMemberVariable")]
+        if members:
+            found.append((name, members))
+        for sub in terminal.findall("Terminal"):
+            walk(sub, name + ".")
+
+    for terminal in root.findall("Terminals/Terminal"):
+        walk(terminal, "")
+    return found
 
 
 def _validate(args):

@@ -234,36 +234,68 @@ def test_model_structure_lists_exact_dependencies(twins):
 
 
 def _terminals(path):
+    """The terminals of an FMU: path (FL.mount) -> {member name: variable name}."""
     import xml.etree.ElementTree as ET
 
     with zipfile.ZipFile(path) as zf:
         text = zf.read("terminalsAndIcons/terminalsAndIcons.xml")
-    return text, {t.get("name"): sorted(m.get("variableName") for m in t.findall("TerminalMemberVariable"))
-                  for t in ET.fromstring(text).iter("Terminal")}
+    found = {}
+
+    def walk(terminal, prefix):
+        name = prefix + terminal.get("name")
+        found[name] = {m.get("memberName"): m.get("variableName") for m in terminal.findall("TerminalMemberVariable")}
+        for sub in terminal.findall("Terminal"):
+            walk(sub, name + ".")
+
+    for terminal in ET.fromstring(text).findall("Terminals/Terminal"):
+        walk(terminal, "")
+    return text, found
 
 
 @pytest.mark.parametrize("name, expected", [
-    ("QuarterCar", {"mount": ["mount.F", "mount.v", "mount.z"], "tire": ["tire.F"], "arb": ["arb.F"],
-                    "hub": ["hub.v", "hub.z"]}),
-    ("VehicleBody", {c: [f"{c}.mount.F", f"{c}.mount.v", f"{c}.mount.z"] for c in ("FL", "FR", "RL", "RR")}),
-    ("Road", {c: [f"{c}.dz", f"{c}.z"] for c in ("FL", "FR", "RL", "RR")}),
-    ("AntiRollBar", {"left": ["left.F", "left.travel"], "right": ["right.F", "right.travel"]}),
+    ("QuarterCar", {"mount": ["F", "v", "z"], "tire": ["F"], "arb": ["F"], "hub": ["v", "z"]}),
+    ("VehicleBody", {f"{c}.mount": ["F", "v", "z"] for c in ("FL", "FR", "RL", "RR")}),
+    ("Road", {c: ["dz", "z"] for c in ("FL", "FR", "RL", "RR")}),
+    ("AntiRollBar", {"left": ["F", "travel"], "right": ["F", "travel"]}),
+    ("EvaluationQuarter", {"tire": ["F", "dynamic_ratio"]}),
 ])
 def test_connectors_are_terminals(twins, name, expected):
     from lxml import etree
 
     text, terminals = _terminals(twins[name][1])
     for key, members in expected.items():
-        assert terminals[key] == members
+        assert sorted(terminals[key]) == members
     schema = etree.XMLSchema(file=str(Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3TerminalsAndIcons.xsd"))
     assert schema.validate(etree.fromstring(text)), schema.error_log
-    names = {v.name for v in read_model_description(str(twins[name][1])).modelVariables}
-    assert {m for ms in terminals.values() for m in ms} <= names
+    variables = {v.name: v for v in read_model_description(str(twins[name][1])).modelVariables}
+    for members in terminals.values():
+        assert all(variables[v].causality in ("input", "output") for v in members.values())
+
+
+def test_terminals_plug_into_each_other_by_member_name(twins):
+    """A corner's mount is each of the body's four mounts, a road track is a tire's road: same members,
+    opposite directions."""
+    causality = {}
+    for name in ("QuarterCar", "VehicleBody", "Road", "Tire", "QuarterBody", "EvaluationQuarter"):
+        for v in read_model_description(str(twins[name][1])).modelVariables:
+            causality[name, v.name] = v.causality
+    terminals = {name: _terminals(twins[name][1])[1]
+                 for name in ("QuarterCar", "VehicleBody", "Road", "Tire", "QuarterBody", "EvaluationQuarter")}
+    pairs = [(("QuarterCar", "mount"), ("VehicleBody", f"{c}.mount")) for c in ("FL", "FR", "RL", "RR")]
+    pairs += [(("Road", c), ("Tire", "road")) for c in ("FL", "FR", "RL", "RR")]
+    pairs += [(("QuarterCar", "hub"), ("Tire", "hub")), (("QuarterCar", "mount"), ("QuarterBody", "mount")),
+              (("QuarterBody", "body"), ("EvaluationQuarter", "body"))]
+    for (ma, ta), (mb, tb) in pairs:
+        a, b = terminals[ma][ta], terminals[mb][tb]
+        common = set(a) & set(b)
+        assert common, (ta, tb)
+        for member in common:
+            assert {causality[ma, a[member]], causality[mb, b[member]]} == {"input", "output"}, (ta, tb, member)
 
 
 def test_evaluation_inputs_are_terminals(twins):
     _, terminals = _terminals(twins["EvaluationQuarter"][1])
-    assert "body.a" in terminals["body"] and "tire.F" in terminals["tire"]
+    assert terminals["body"]["a"] == "body.a" and terminals["tire"]["F"] == "tire.F"
 
 
 def test_errors_are_those_of_the_fmi2_fmus(twins):

@@ -194,27 +194,42 @@ def model_description3(lay: Layout, token: str) -> str:
 
 
 def terminals(lay: Layout) -> str | None:
-    """The component interface as FMI 3.0 terminals: one per first segment of the dotted
-    names of inputs and outputs (a corner's mount, tire, hub and arb; the body's FL, FR, RL
-    and RR mounts; the road's four wheel tracks), so a tool connects a connector at once.
-    None when the model has no dotted interface variable."""
-    groups: dict[str, list[Slot]] = {}
+    """The component interface as FMI 3.0 terminals, nested as the dotted names of the inputs and
+    outputs are: ``mount.z`` is member ``z`` of terminal ``mount``, ``FL.mount.F`` member ``F`` of
+    terminal ``mount`` inside terminal ``FL``.  So a corner's ``mount`` plugs into each of the
+    body's ``FL`` ... ``RR`` mounts, and each of the road's wheel tracks into a tire's ``road``,
+    by member name.  None when the model has no dotted input or output."""
+    tree: dict = {}
     for s in lay.slots:
         if s.causality in ("input", "output") and "." in s.name:
-            groups.setdefault(s.name.split(".", 1)[0], []).append(s)
-    if not groups:
+            *path, member = s.name.split(".")
+            node = tree
+            for segment in path:
+                node = node.setdefault(segment, {"members": [], "terminals": {}})
+                members, node = node["members"], node["terminals"]
+            members.append((member, s))
+    if not tree:
         return None
+
+    def add(parent, name, node, prefix):
+        where = f"{prefix}{name}"
+        members = node["members"]
+        directions = sorted({s.causality for _, s in members})
+        text = f"{where} connector of {lay.model.name}"
+        if members:
+            text += f": {' and '.join(d + 's' for d in directions)} " + ", ".join(m for m, _ in members)
+        t = ET.SubElement(parent, "Terminal", {
+            "name": name, "matchingRule": "plug", "terminalKind": "cosim.connector", "description": text})
+        for member, s in members:
+            ET.SubElement(t, "TerminalMemberVariable", {
+                "variableName": s.name, "memberName": member, "variableKind": "signal"})
+        for child, sub in node["terminals"].items():
+            add(t, child, sub, f"{where}.")
+
     root = ET.Element("fmiTerminalsAndIcons", {"fmiVersion": "3.0"})
     el = ET.SubElement(root, "Terminals")
-    for name, members in groups.items():
-        directions = sorted({m.causality for m in members})
-        t = ET.SubElement(el, "Terminal", {
-            "name": name, "matchingRule": "plug", "terminalKind": "cosim.connector",
-            "description": f"{name} connector of {lay.model.name}: {' and '.join(directions)}s "
-                           + ", ".join(m.name.split(".", 1)[1] for m in members)})
-        for m in members:
-            ET.SubElement(t, "TerminalMemberVariable", {
-                "variableName": m.name, "memberName": m.name.split(".", 1)[1], "variableKind": "signal"})
+    for name, node in tree.items():
+        add(el, name, node, "")
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
