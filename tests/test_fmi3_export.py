@@ -398,3 +398,13 @@ def test_fmpy_rebuilds_the_binary_from_the_build_description(twins, tmp_path):
     kw = dict(stop_time=0.5, output_interval=1e-3, start_values={"mount.z": 0.01}, output=["hub.z", "mount.F"])
     a, b = simulate_fmu(str(twins["QuarterCar"][1]), **kw), simulate_fmu(str(rebuilt), **kw)
     assert np.allclose(a["hub.z"], b["hub.z"], rtol=1e-12, atol=1e-15)
+
+
+def test_fmi3_export_is_cached_and_has_its_own_token(twins, fmu_dir):
+    p2, p3 = twins["Tire"]
+    again = export(fmus.get("Tire"), fmu_dir, fmi_version=3)
+    assert again.rebuilt is False and again.path == p3
+    token = read_model_description(str(p3)).guid
+    assert again.guid == token != read_model_description(str(p2)).guid
+    with pytest.raises(Exception, match=r"FMI version 4 is not one of 2, 3"):
+        export(fmus.get("Tire"), fmu_dir, fmi_version=4)
