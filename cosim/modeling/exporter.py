@@ -142,7 +142,8 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     from .layout import build
 
     if fmi_version not in FMI_VERSIONS:
-        raise ExportError(f"{model.name}: FMI version {fmi_version!r} is not one of {', '.join(map(str, FMI_VERSIONS))}")
+        allowed = ", ".join(map(str, FMI_VERSIONS))
+        raise ExportError(f"{model.name}: FMI version {fmi_version!r} is not one of {allowed}")
     lay = build(model)
     files = _sources(model, lay, fmi_version)
     cc = _compiler()

@@ -32,7 +32,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import FMUError, FMUTerminated
-from .instance_base import LOG_KEPT, STATUS, FMUInstance
+from .instance_base import LOG_KEPT, FMUInstance
 from .instance_fmi3 import FMI3Instance
 
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated

@@ -90,8 +90,8 @@ class FMI3Instance(FMUInstance):
         self.vars = {v.name: v for v in md.modelVariables}
         interface = md.coSimulation if kind == "CS" else md.modelExchange
         if interface is None:
-            raise FMUError(f"component '{name}': the FMU has no {'Co-Simulation' if kind == 'CS' else 'Model Exchange'} "
-                           "interface")
+            what = "Co-Simulation" if kind == "CS" else "Model Exchange"
+            raise FMUError(f"component '{name}': the FMU has no {what} interface")
         cls = FMU3Slave if kind == "CS" else FMU3Model
         self.fmu = cls(guid=md.guid, unzipDirectory=unzip_dir or extract(str(path)),
                        modelIdentifier=interface.modelIdentifier, instanceName=name)
