@@ -4,7 +4,7 @@ declares its connectors as terminals and refuses bad calls as the FMI 2.0 FMUs d
 
 import subprocess
 import zipfile
-from ctypes import c_double
+from ctypes import byref, c_double, c_int, c_size_t, c_uint
 from pathlib import Path
 
 import fmpy
@@ -51,7 +51,7 @@ def test_every_model_validates_as_fmi3(twins, name, tmp_path):
     needed = subprocess.run(["readelf", "-d", so], capture_output=True, text=True, check=True).stdout
     assert "(NEEDED)" in needed and "python" not in needed.lower()  # a native FMU: no libpython
     for f in ("sources/buildDescription.xml", "sources/fmi3_runtime.c", "sources/cosim_runtime.c",
-              "sources/fmi3Functions.h", "documentation/index.html"):
+              "sources/model_fmi3.c", "sources/fmi3Functions.h", "documentation/index.html"):
         assert f in names
 
 
@@ -231,6 +231,37 @@ def test_model_structure_lists_exact_dependencies(twins):
     assert "tire.F" in der["der(hub.v)"] and "arb.F" in der["der(hub.v)"]
     for u in md.eventIndicators:
         assert {d.name for d in u.dependencies} <= {"mount.z", "mount.v", "hub.z", "hub.v", "tire.F", "arb.F"}
+
+
+@pytest.mark.parametrize("name", ["QuarterCar", "VehicleBody", "Tire"])
+def test_variable_dependencies_at_run_time_are_the_model_structure(twins, name):
+    inst = Instance3(twins[name][1], "CS")
+    md = inst.md
+
+    def listed(unknowns):
+        return {u.variable.valueReference: sorted(d.valueReference for d in (u.dependencies or [])) for u in unknowns}
+
+    def dependencies_of(vr):
+        # the raw calls: FMPy 0.3's getVariableDependencies passes a type where an instance belongs
+        n = c_size_t()
+        inst.fmu.fmi3GetNumberOfVariableDependencies(inst.fmu.component, vr, byref(n))
+        arrays = [(c_size_t * n.value)(), (c_uint * n.value)(), (c_size_t * n.value)(), (c_int * n.value)()]
+        inst.fmu.fmi3GetVariableDependencies(inst.fmu.component, vr, *arrays, n.value)
+        assert set(arrays[3]) <= {5}  # fmi3Dependent, as ModelStructure says by default
+        return sorted(arrays[1])
+
+    def asked(expected):
+        return {vr: dependencies_of(vr) for vr in expected}
+
+    initial = listed(md.initialUnknowns)
+    assert initial and asked(initial) == initial
+    inst.start()
+    running = listed(md.outputs) | listed(md.derivatives) | listed(md.eventIndicators)
+    assert asked(running) == running
+    with pytest.raises(FMICallException):
+        dependencies_of(md.modelVariables[1].valueReference)  # a parameter
+    assert "is not an unknown of" in inst.log
+    inst.free()
 
 
 def _terminals(path):

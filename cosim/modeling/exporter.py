@@ -149,8 +149,10 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     cc = _compiler()
     source_names = ["model.c", "cosim_runtime.c", ADAPTERS[fmi_version]] + [s.name for s in model.c_sources]
     if fmi_version == 3:
-        from .model_description3 import build_description
+        from .model_description3 import build_description, dependency_source
 
+        files["model_fmi3.c"] = dependency_source(lay)  # for fmi3GetVariableDependencies
+        source_names.insert(1, "model_fmi3.c")
         files["buildDescription.xml"] = build_description(model.name, source_names)
 
     digest = hashlib.sha256()

@@ -99,6 +99,51 @@ def _indicator_dependencies(lay: Layout, z: sp.Expr) -> list[Slot]:
     return sorted((s for s in used if s.kind in ("input", "state")), key=lambda s: s.index)
 
 
+def dependencies(lay: Layout) -> dict[str, list[tuple[int, list[int]]]]:
+    """ModelStructure as FMI 3.0 value references: per kind of unknown, (unknown, [knowns])."""
+    refs = ValueReferences.of(lay)
+
+    def deps(slot, knowns):
+        return [refs.slot(d) for d in lay.dependencies(slot, knowns)]
+
+    return {
+        "Output": [(refs.slot(s), deps(s, ("input", "state"))) for s in lay.slots if s.causality == "output"],
+        "ContinuousStateDerivative": [(refs.slot(d), deps(d, ("input", "state"))) for d in lay.derivatives],
+        "InitialUnknown": [(refs.slot(s), deps(s, ("input", "state", "parameter"))) for s in lay.slots
+                           if s.initial in ("approx", "calculated")
+                           and (s.causality in ("output", "calculatedParameter") or s.kind == "derivative")],
+        "EventIndicator": [(refs.indicator(k), [refs.slot(d) for d in _indicator_dependencies(lay, z)])
+                           for k, z in enumerate(lay.event_indicators)],
+    }
+
+
+def dependency_source(lay: Layout) -> str:
+    """model_fmi3.c: the dependencies again, as tables for fmi3GetVariableDependencies
+    (in initialization mode the InitialUnknown ones, else the others)."""
+    table = dependencies(lay)
+
+    def arrays(prefix, pairs):
+        pairs = sorted(pairs)
+        starts, flat = [0], []
+        for _, ds in pairs:
+            flat += ds
+            starts.append(len(flat))
+
+        def c(values):
+            return "{" + ", ".join(str(v) for v in values or [0]) + "}"
+
+        return (f"const int {prefix}_n = {len(pairs)};\n"
+                f"const unsigned {prefix}_unknown[] = {c([u for u, _ in pairs])};\n"
+                f"const int {prefix}_start[] = {c(starts)};\n"
+                f"const unsigned {prefix}_known[] = {c(flat)};\n")
+
+    running = {}
+    for kind in ("Output", "ContinuousStateDerivative", "EventIndicator"):
+        running.update(dict(table[kind]))  # a state that is an output is listed once
+    return ("/* Dependencies of the FMI 3.0 unknowns (value references); generated, do not edit. */\n"
+            + arrays("cosim_fmi3_deps", running.items()) + arrays("cosim_fmi3_init_deps", table["InitialUnknown"]))
+
+
 def _unknown(parent, tag: str, vr: int, deps: list[int]):
     ET.SubElement(parent, tag, {"valueReference": str(vr), "dependencies": " ".join(str(d) for d in deps)})
 
@@ -120,6 +165,7 @@ def model_description3(lay: Layout, token: str) -> str:
         "canSerializeFMUState": "true",
         "providesDirectionalDerivatives": "true",
         "providesAdjointDerivatives": "true",
+        "providesPerElementDependencies": "true",  # fmi3GetVariableDependencies (every variable a scalar)
     }
     # discrete states are updated in fmi3CompletedIntegratorStep, so then it is needed
     ET.SubElement(root, "ModelExchange", {
@@ -173,22 +219,9 @@ def model_description3(lay: Layout, token: str) -> str:
         ET.SubElement(variables, "Float64", attrs)
 
     structure = ET.SubElement(root, "ModelStructure")
-
-    def deps(slot, knowns):
-        return [refs.slot(d) for d in lay.dependencies(slot, knowns)]
-
-    for s in lay.slots:
-        if s.causality == "output":
-            _unknown(structure, "Output", refs.slot(s), deps(s, ("input", "state")))
-    for d in lay.derivatives:
-        _unknown(structure, "ContinuousStateDerivative", refs.slot(d), deps(d, ("input", "state")))
-    for s in lay.slots:
-        if s.initial in ("approx", "calculated") and (
-                s.causality in ("output", "calculatedParameter") or s.kind == "derivative"):
-            _unknown(structure, "InitialUnknown", refs.slot(s), deps(s, ("input", "state", "parameter")))
-    for k, z in enumerate(lay.event_indicators):
-        _unknown(structure, "EventIndicator", refs.indicator(k),
-                 [refs.slot(d) for d in _indicator_dependencies(lay, z)])
+    for kind, unknowns in dependencies(lay).items():  # in the schema's order of elements
+        for vr, deps in unknowns:
+            _unknown(structure, kind, vr, deps)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 

@@ -353,30 +353,58 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], si
 
 /* ------------------------------------------------ variable dependencies */
 
-/* The exact dependencies are in modelDescription.xml (ModelStructure); the
- * binary does not repeat them (providesPerElementDependencies is false). */
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
-                                               size_t *nDependencies) {
-    GUARD("fmi3GetNumberOfVariableDependencies", ST_ANY_ALIVE, -1);
-    (void)valueReference;
-    (void)nDependencies;
-    return (fmi3Status)cr_fail(m, "fmi3GetNumberOfVariableDependencies: %s gives its dependencies in "
-                                  "modelDescription.xml (ModelStructure) only", INFO.model_name);
+/* The ModelStructure of modelDescription.xml again, generated beside model.c
+ * (model_fmi3.c): per unknown, sorted by value reference, the knowns it uses. */
+extern const int cosim_fmi3_deps_n, cosim_fmi3_init_deps_n;
+extern const unsigned cosim_fmi3_deps_unknown[], cosim_fmi3_deps_known[];
+extern const unsigned cosim_fmi3_init_deps_unknown[], cosim_fmi3_init_deps_known[];
+extern const int cosim_fmi3_deps_start[], cosim_fmi3_init_deps_start[];
+
+/* Knowns of ``vr`` in the current mode (initialization: the InitialUnknown dependencies). */
+static fmi3Status dependencies_of(cosim_instance *m, const char *fn, fmi3ValueReference vr, const unsigned **known,
+                                  size_t *n) {
+    int init = (m->state & (ST_INSTANTIATED | ST_INIT)) != 0;
+    int count = init ? cosim_fmi3_init_deps_n : cosim_fmi3_deps_n, k;
+    const unsigned *unknown = init ? cosim_fmi3_init_deps_unknown : cosim_fmi3_deps_unknown;
+    const int *start = init ? cosim_fmi3_init_deps_start : cosim_fmi3_deps_start;
+    for (k = 0; k < count; k++)
+        if (unknown[k] == vr) {
+            *known = (init ? cosim_fmi3_init_deps_known : cosim_fmi3_deps_known) + start[k];
+            *n = (size_t)(start[k + 1] - start[k]);
+            return fmi3OK;
+        }
+    return (fmi3Status)cr_fail(m, "%s: value reference %u is not an unknown of %s in %s (see ModelStructure)", fn,
+                               (unsigned)vr, INFO.model_name, init ? "initialization mode" : "this mode");
 }
 
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    const unsigned *known;
+    GUARD("fmi3GetNumberOfVariableDependencies", ST_ANY_ALIVE, -1);
+    return dependencies_of(m, "fmi3GetNumberOfVariableDependencies", valueReference, &known, nDependencies);
+}
+
+/* Every variable is a scalar (element index 0); the dependency kind is never claimed finer than
+ * fmi3Dependent, as in ModelStructure. */
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
                                        size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
                                        size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
                                        size_t nDependencies) {
+    const unsigned *known;
+    size_t n, k;
     GUARD("fmi3GetVariableDependencies", ST_ANY_ALIVE, -1);
-    (void)dependent;
-    (void)elementIndicesOfDependent;
-    (void)independents;
-    (void)elementIndicesOfIndependents;
-    (void)dependencyKinds;
-    (void)nDependencies;
-    return (fmi3Status)cr_fail(m, "fmi3GetVariableDependencies: %s gives its dependencies in modelDescription.xml "
-                                  "(ModelStructure) only", INFO.model_name);
+    if (dependencies_of(m, "fmi3GetVariableDependencies", dependent, &known, &n) != fmi3OK) return fmi3Error;
+    if (nDependencies != n)
+        return (fmi3Status)cr_fail(m, "fmi3GetVariableDependencies: value reference %u has %lu dependencies, room "
+                                      "for %lu given", (unsigned)dependent, (unsigned long)n,
+                                   (unsigned long)nDependencies);
+    for (k = 0; k < n; k++) {
+        elementIndicesOfDependent[k] = 0;
+        independents[k] = known[k];
+        elementIndicesOfIndependents[k] = 0;
+        dependencyKinds[k] = fmi3Dependent;
+    }
+    return fmi3OK;
 }
 
 /* ------------------------------------------------------------- FMU state */
