@@ -185,10 +185,10 @@ class FMI3Instance(FMUInstance):
     def freeFMUState(self, state):
         return self._call("freeFMUState", state)
 
-    def reset(self):
+    def reset(self, tolerance=None):
         """Back to the instantiated state, then into initialization mode again (for a new run)."""
         self._call("reset")
-        self._call("enterInitializationMode", startTime=0.0)
+        self._call("enterInitializationMode", tolerance=tolerance, startTime=0.0)
         self.state = "initialization"
 
     # ------------------------------------------------------------ the compiled loop
