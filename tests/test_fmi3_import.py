@@ -120,3 +120,20 @@ def test_rates_go_to_the_derivative_inputs(fmu_dir):
     with pytest.raises(FMUError, match=r"input mount.z has no order-2 derivative input"):
         inst.setRealInputDerivatives([mount_z], [2], [1.0])
     inst.free()
+
+
+def test_a_reset_fmi3_component_runs_as_new(fmu_dir, reference):
+    """A sweep reuses loaded FMUs: reset (fmi3Reset) and run again gives the first run's results."""
+    from cosim.simulation.execution import Execution
+    from cosim.systems import resolve
+
+    resolved = resolve(_quarter_car(fmu_dir, {"car": 3}))
+    ex = Execution.create(resolved)
+    try:
+        first = simulate(resolved, record=PROBES, execution=ex)
+        ex.reset({name: dict(comp.parameters) for name, comp in resolved.system.components.items()})
+        again = simulate(resolved, record=PROBES, execution=ex)
+    finally:
+        ex.free()
+    _assert_same(first, again)
+    _assert_same(reference["gauss-seidel"], first)
