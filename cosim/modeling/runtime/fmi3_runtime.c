@@ -172,10 +172,15 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     double *z = NULL;
     GUARD("fmi3GetFloat64", ST_READABLE, -1);
     if (count_mismatch(m, "fmi3GetFloat64", nvr, nValues) != fmi3OK) return fmi3Error;
-    if (nvr > 0 && cr_prepare_reals(m) != CR_OK) return fmi3Error;
     for (k = 0; k < nvr; k++) {
         fmi3ValueReference r = vr[k];
-        if (r < VR_INT0) values[k] = m->v.r[r];
+        if (r < VR_INT0) {
+            if (cr_prepare_real(m, r) != CR_OK) { /* only what is asked for, as fmi2GetReal */
+                free(z);
+                return fmi3Error;
+            }
+            values[k] = m->v.r[r];
+        }
         else if (r == VR_TIME) values[k] = m->v.time;
         else if (r >= VR_INDICATOR0 && r < VR_INPUT_DER0) {
             if (!z) {
