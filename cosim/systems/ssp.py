@@ -7,19 +7,24 @@ Layout written (the one Ecos and OMSimulator read):
     resources/<component>.ssv      parameters of that component
 
 The SSD is validated against the SSP 1.0 schemas shipped with FMPy, both when
-written and when read.  Archives are extracted safely: an entry that would land
-outside the extraction folder is refused."""
+written and when read.  Files from other tools are read as Ecos reads them: a standard
+prefix (``ssd:``, ``ssc:``, ``ssv:`` ...) used without its ``xmlns`` declaration is taken to
+mean the SSP 1.0 namespace.  Archives are extracted safely: an entry that would land outside
+the extraction folder, a link, a duplicate entry or more than ``COSIM_SSP_MAX_BYTES``
+uncompressed (default 4 GiB) is refused, and XML entities are never expanded."""
 
 from __future__ import annotations
 
 import hashlib
+import os
+import re
 import shutil
 import zipfile
 from pathlib import Path
 
 from lxml import etree
 
-from ..errors import CosimError, SystemDescriptionError
+from ..errors import SystemDescriptionError
 from .resolve import resolve
 from .spec import ComponentSpec, ConnectionSpec, Experiment, System
 
@@ -29,6 +34,11 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "cosim": "http://cosim-ride.org/SSP/cosim",
 }
+# the other SSP 1.0 prefixes a file may use without declaring them
+STANDARD_NS = {**{k: v for k, v in NS.items() if k != "cosim"},
+               "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+               "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary"}
+DEFAULT_MAX_BYTES = 4 << 30
 ANNOTATION = "org.cosim-ride.system"  # our extras: experiment and built-in model names
 # every component's .ssv carries this set name: Ecos applies a named set to all components at init
 PARAMETER_SET = "initialValues"
@@ -143,18 +153,87 @@ def write_ssp(system: System, path: str | Path, fmu_dir: Path | None = None) -> 
 # ------------------------------------------------------------------ reading
 
 
+_PREFIX_USE = re.compile(rb"</?([A-Za-z_][\w.-]*):[A-Za-z_]|\s([A-Za-z_][\w.-]*):[A-Za-z_][\w.-]*\s*=")
+_PREFIX_DECL = re.compile(rb"xmlns:([A-Za-z_][\w.-]*)\s*=")
+_ROOT_TAG = re.compile(rb"<(?![?!])[A-Za-z_][\w.:-]*")
+
+
+def _declare_prefixes(data: bytes) -> bytes:
+    """Declare on the root element every prefix the document uses without declaring it: the
+    SSP 1.0 namespace for a standard prefix, a private one for any other, so the file reads
+    the way namespace-blind readers (Ecos) read it."""
+    used = {m.group(1) or m.group(2) for m in _PREFIX_USE.finditer(data)} - {b"xml", b"xmlns", None}
+    missing = sorted(used - set(_PREFIX_DECL.findall(data)))
+    root = _ROOT_TAG.search(data)
+    if not missing or root is None:
+        return data
+    decl = b"".join(b' xmlns:%s="%s"' % (p, STANDARD_NS.get(p.decode(), f"urn:undeclared:{p.decode()}").encode())
+                    for p in missing)
+    return data[:root.end()] + decl + data[root.end():]
+
+
+def _parse_xml(path: Path, where: str):
+    """Parse an SSD or SSV file; entities are never expanded and nothing is fetched."""
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SystemDescriptionError(f"{where}: cannot read {path.name}: {exc.strerror}") from None
+    for attempt in (data, _declare_prefixes(data)):
+        try:
+            tree = etree.fromstring(attempt, parser).getroottree()
+            break
+        except etree.XMLSyntaxError as exc:
+            error = exc
+    else:
+        raise SystemDescriptionError(f"{where}: {path.name} is not XML: {error}") from None
+    dtd = tree.docinfo.internalDTD
+    if dtd is not None and any(True for _ in dtd.iterentities()):
+        raise SystemDescriptionError(f"{where}: {path.name} declares XML entities; refused")
+    return tree.getroot()
+
+
+def _number(el, attr: str, default, convert, where: str):
+    text = el.get(attr)
+    if text is None:
+        return default
+    try:
+        return convert(text)
+    except ValueError:
+        raise SystemDescriptionError(f"{where}: {el.tag.rpartition('}')[2]} {attr}='{text}' "
+                                     f"is not a {'whole ' if convert is int else ''}number") from None
+
+
+def max_archive_bytes() -> int:
+    return int(os.environ.get("COSIM_SSP_MAX_BYTES", DEFAULT_MAX_BYTES))
+
+
 def safe_extract(archive: Path, target: Path) -> Path:
-    """Extract ``archive`` into ``target``, refusing entries that would escape it."""
+    """Extract ``archive`` into ``target``, refusing entries that would escape it, links,
+    duplicate entries and archives larger than ``max_archive_bytes()`` uncompressed."""
     target = target.resolve()
-    with zipfile.ZipFile(archive) as zf:
-        for info in zf.infolist():
-            dest = (target / info.filename).resolve()
-            if dest != target and target not in dest.parents:
-                raise SystemDescriptionError(f"{archive}: entry '{info.filename}' would be extracted outside "
-                                             "the extraction folder; refused")
-            if info.external_attr >> 28 == 0xA:  # a symbolic link could point anywhere
-                raise SystemDescriptionError(f"{archive}: entry '{info.filename}' is a symbolic link; refused")
-        zf.extractall(target)
+    limit = max_archive_bytes()
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            seen, total = set(), 0
+            for info in zf.infolist():
+                dest = (target / info.filename).resolve()
+                if info.filename.startswith("/") or (dest != target and target not in dest.parents):
+                    raise SystemDescriptionError(f"{archive}: entry '{info.filename}' would be extracted outside "
+                                                 "the extraction folder; refused")
+                if info.external_attr >> 28 == 0xA:  # a symbolic link could point anywhere
+                    raise SystemDescriptionError(f"{archive}: entry '{info.filename}' is a symbolic link; refused")
+                if dest in seen:
+                    raise SystemDescriptionError(f"{archive}: entry '{info.filename}' appears twice; refused")
+                seen.add(dest)
+                # the declared size bounds what zipfile writes, so the sum is a true bound
+                total += info.file_size
+                if total > limit:
+                    raise SystemDescriptionError(f"{archive}: more than {limit} bytes uncompressed "
+                                                 "(COSIM_SSP_MAX_BYTES); refused")
+            zf.extractall(target)
+    except (zipfile.BadZipFile, EOFError, zipfile.LargeZipFile, NotImplementedError) as exc:
+        raise SystemDescriptionError(f"{archive}: damaged or truncated archive: {exc}") from None
     return target
 
 
@@ -169,9 +248,13 @@ def read_ssp(path: str | Path) -> System:
     if path.is_file() and zipfile.is_zipfile(path):
         folder = _extraction_dir(path)
         if not (folder / "SystemStructure.ssd").exists():
-            tmp = folder.with_name(folder.name + ".part")
+            tmp = folder.with_name(folder.name + f".{os.getpid()}.part")
             shutil.rmtree(tmp, ignore_errors=True)
-            safe_extract(path, tmp)
+            try:
+                safe_extract(path, tmp)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)  # never leave half an archive behind
+                raise
             if folder.exists():
                 shutil.rmtree(tmp)
             else:
@@ -179,14 +262,13 @@ def read_ssp(path: str | Path) -> System:
         ssd = folder / "SystemStructure.ssd"
     elif path.is_dir():
         ssd = path / "SystemStructure.ssd"
+    elif path.suffix == ".ssp":
+        raise SystemDescriptionError(f"{source}: not a zip archive (truncated or not an SSP file)")
     else:
         ssd = path
     if not ssd.is_file():
         raise SystemDescriptionError(f"{source}: no SystemStructure.ssd")
-    try:
-        root = etree.parse(str(ssd)).getroot()
-    except etree.XMLSyntaxError as exc:
-        raise SystemDescriptionError(f"{source}: SystemStructure.ssd is not XML: {exc}") from None
+    root = _parse_xml(ssd, str(source))
     _validate(root, "SystemStructureDescription.xsd", str(source))
     base = ssd.parent
     sys_el = root.find("ssd:System", NS)
@@ -198,6 +280,8 @@ def read_ssp(path: str | Path) -> System:
         comp_extras = {e.get("name"): e for e in extras.findall("cosim:Component", NS)}
     for el in sys_el.findall("ssd:Elements/ssd:Component", NS):
         name = el.get("name")
+        if name in system.components:
+            raise SystemDescriptionError(f"{source}: two components are named '{name}'")
         params = {}
         for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             if b.get("prefix"):
@@ -208,50 +292,56 @@ def read_ssp(path: str | Path) -> System:
                 if not ssv_path.is_file():
                     raise SystemDescriptionError(f"{source}: component '{name}': parameter file "
                                                  f"'{b.get('source')}' does not exist")
-                pset = etree.parse(str(ssv_path)).getroot()
+                pset = _parse_xml(ssv_path, f"{source}: component '{name}'")
                 _validate(pset, "SystemStructureParameterValues.xsd", f"{source} ({b.get('source')})")
             else:
                 pset = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if pset is not None:
-                params.update(_read_parameters(pset))
+                params.update(_read_parameters(pset, f"{source}: component '{name}'"))
         extra = comp_extras.get(name)
         system.components[name] = ComponentSpec(
             name, el.get("source"), extra.get("model") if extra is not None else None, params,
-            int(extra.get("stepMultiple", 1)) if extra is not None else 1)
+            _number(extra, "stepMultiple", 1, int, f"{source}: component '{name}'") if extra is not None else 1)
     for c in sys_el.findall("ssd:Connections/ssd:Connection", NS):
         if not c.get("startElement") or not c.get("endElement"):
             raise SystemDescriptionError(f"{source}: connections to the system's own connectors are not supported "
                                          f"({c.get('startConnector')} -> {c.get('endConnector')})")
         t = c.find("ssc:LinearTransformation", NS)
+        start = f"{c.get('startElement')}.{c.get('startConnector')}"
+        end = f"{c.get('endElement')}.{c.get('endConnector')}"
+        where = f"{source}: connection {start} -> {end}"
         system.connections.append(ConnectionSpec(
-            f"{c.get('startElement')}.{c.get('startConnector')}", f"{c.get('endElement')}.{c.get('endConnector')}",
-            float(t.get("factor", 1.0)) if t is not None else 1.0,
-            float(t.get("offset", 0.0)) if t is not None else 0.0))
+            start, end, _number(t, "factor", 1.0, float, where) if t is not None else 1.0,
+            _number(t, "offset", 0.0, float, where) if t is not None else 0.0))
     de = root.find("ssd:DefaultExperiment", NS)
     exp = Experiment()
+    where = f"{source}: experiment"
     if de is not None:
-        exp.start_time = float(de.get("startTime", exp.start_time))
-        exp.stop_time = float(de.get("stopTime", exp.stop_time))
+        exp.start_time = _number(de, "startTime", exp.start_time, float, where)
+        exp.stop_time = _number(de, "stopTime", exp.stop_time, float, where)
     if extras is not None:
-        exp.step_size = float(extras.get("stepSize", exp.step_size))
+        exp.step_size = _number(extras, "stepSize", exp.step_size, float, where)
         exp.algorithm = extras.get("algorithm", exp.algorithm)
         exp.extrapolate = extras.get("extrapolate", "true") == "true"
-        exp.tolerance = float(extras.get("tolerance", exp.tolerance))
-        if extras.get("outputInterval"):
-            exp.output_interval = float(extras.get("outputInterval"))
+        exp.tolerance = _number(extras, "tolerance", exp.tolerance, float, where)
+        exp.output_interval = _number(extras, "outputInterval", None, float, where)
     system.experiment = exp
     return system
 
 
-def _read_parameters(pset) -> dict:
+def _read_parameters(pset, where: str) -> dict:
     out = {}
     for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+        name = p.get("name")
+        if name in out:
+            raise SystemDescriptionError(f"{where}: parameter '{name}' is given twice")
         for kind, convert in (("Real", float), ("Integer", int), ("Boolean", lambda v: v in ("true", "1")),
                               ("String", str)):
             e = p.find(f"ssv:{kind}", NS)
             if e is not None:
-                out[p.get("name")] = convert(e.get("value"))
+                out[name] = _number(e, "value", None, convert, f"{where}: parameter '{name}'")
                 break
         else:
-            raise CosimError(f"parameter '{p.get('name')}': only Real, Integer, Boolean and String are supported")
+            raise SystemDescriptionError(f"{where}: parameter '{name}': only Real, Integer, Boolean and String "
+                                         "are supported")
     return out
