@@ -36,18 +36,49 @@ def _export(args):
 def _fmu_path(text):
     import zipfile
 
+    from cosim.errors import FMUError
+
     path = Path(text)
     if not path.is_file():
-        raise SystemExit(f"cosim: '{path}' is not a file")
+        raise FMUError(f"'{path}' is not a file")
     if not zipfile.is_zipfile(path):
-        raise SystemExit(f"cosim: '{path}' is not an FMU (not a zip archive)")
+        raise FMUError(f"'{path}' is not an FMU (not a zip archive)")
+    with zipfile.ZipFile(path) as zf:
+        if "modelDescription.xml" not in zf.namelist():
+            raise FMUError(f"'{path}' is not an FMU (the archive has no modelDescription.xml)")
     return path
 
 
-def _info(args):
+def _description(path):
     from fmpy import read_model_description
 
-    md = read_model_description(str(_fmu_path(args.fmu)))
+    from cosim.errors import FMUError
+
+    try:
+        return read_model_description(str(path))
+    except Exception as exc:  # FMPy raises whatever its XML and schema checks meet
+        raise FMUError(f"'{path}': unreadable modelDescription.xml: {str(exc).splitlines()[0] if str(exc) else exc!r}") \
+            from None
+
+
+def _missing_binaries(path, md) -> list[str]:
+    """The interfaces of ``md`` that have no binary for this platform in the archive."""
+    import zipfile
+
+    import fmpy
+
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+    missing = []
+    for kind, interface in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)):
+        if interface is not None and (f"binaries/{fmpy.platform}/{interface.modelIdentifier}"
+                                      f"{fmpy.sharedLibraryExtension}") not in names:
+            missing.append(kind)
+    return missing
+
+
+def _info(args):
+    md = _description(_fmu_path(args.fmu))
     cs, me = md.coSimulation, md.modelExchange
     print(f"{md.modelName}  FMI {md.fmiVersion}  {md.guid}\n{md.description or ''}")
     print(f"interfaces: {'CS ' if cs else ''}{'ME' if me else ''}; event indicators: {md.numberOfEventIndicators}")
@@ -64,13 +95,34 @@ def _info(args):
 
 
 def _validate(args):
+    import fmpy
     from fmpy.validation import validate_fmu
 
-    problems = validate_fmu(str(_fmu_path(args.fmu)))
+    from cosim.errors import FMUError
+
+    try:
+        path = _fmu_path(args.fmu)
+        md = _description(path)
+    except FMUError as exc:  # validation's answer: a problem, exit 1
+        print(f"cosim: {exc}", file=sys.stderr)
+        return 1
+    problems = list(validate_fmu(str(path)))
+    missing = _missing_binaries(path, md)
+    if missing:
+        problems.append(f"no {' and no '.join(missing)} binary for {fmpy.platform}: it cannot run here"
+                        + (" (it ships sources: cosim run --compile builds one)" if md.buildConfigurations
+                           or _has_sources(path) else ""))
     for p in problems:
         print(f"{args.fmu}: {p}")
     print(f"{args.fmu}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
     return 1 if problems else 0
+
+
+def _has_sources(path) -> bool:
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        return any(n.startswith("sources/") and n.endswith(".c") for n in zf.namelist())
 
 
 def _study(args):
@@ -100,8 +152,8 @@ def _run(args):
         from cosim.simulation.equilibrium import check_at_rest
 
         check_at_rest(run.prepare(args.system, overrides.parse(args.parameter))[0])
-    res = run.run(args.system, overrides=overrides.parse(args.parameter), stop_time=args.stop_time,
-                  step_size=args.step, algorithm=args.algorithm, record=args.record or None,
+    res = run.run(args.system, overrides=overrides.parse(args.parameter), start_time=args.start_time,
+                  stop_time=args.stop_time, step_size=args.step, compile_missing=args.compile, algorithm=args.algorithm, record=args.record or None,
                   output_interval=args.output_interval, output=output)
     print(f"{res.path}: {len(res.frame)} rows x {len(res.frame.columns) - 1} signals "
           f"({res.meta['elapsed_s']:.1f} s); metadata in {res.path.with_name(res.path.stem + '.meta.json')}")
@@ -218,6 +270,7 @@ def build_parser():
     s.add_argument("--workers", type=int, default=2, help="Dask workers for the study's sweeps (default 2)")
     r = command("run", _run, "simulate a system (.toml, .ssp or SSD folder); write results and metadata")
     r.add_argument("system", help="system file")
+    r.add_argument("--start-time", type=float, help="start time [s] (default: the system's experiment)")
     r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's experiment)")
     r.add_argument("--step", type=float, help="communication step [s]")
     r.add_argument("--algorithm", help="jacobi, jacobi-simultaneous, gauss-seidel or adaptive")
@@ -225,6 +278,8 @@ def build_parser():
                    help="set a parameter (repeatable); COMP.model=NAME swaps a built-in model")
     r.add_argument("--record", action="append", metavar="COMP.VAR", help="signals to keep (default: all outputs)")
     r.add_argument("--output-interval", type=float, help="sampling of the results [s] (default: every step)")
+    r.add_argument("--compile", action="store_true",
+                   help="build a missing binary for this platform from the FMU's sources (needs cmake)")
     r.add_argument("--check-rest", action="store_true",
                    help="first check that the system starts at rest with its roads made flat; name what moves")
     r.add_argument("-o", "--output", default="results/run.parquet", help="results file, .parquet or .csv "

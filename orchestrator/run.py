@@ -44,19 +44,22 @@ def prepare(system: System | str | Path, overrides=None) -> tuple[System, Path |
     return _overrides.apply(system, overrides or {}), source
 
 
-def run(system: System | str | Path, *, overrides=None, stop_time=None, step_size=None, algorithm=None,
-        record=None, output_interval=None, output=None, progress=True, label=None) -> RunResult:
+def run(system: System | str | Path, *, overrides=None, start_time=None, stop_time=None, step_size=None,
+        algorithm=None, record=None, output_interval=None, output=None, progress=True, label=None,
+        compile_missing=False) -> RunResult:
     """Simulate and, when ``output`` is given, write the results (.parquet or .csv) and
-    ``<output>.meta.json`` + ``<output>.system.toml`` beside it."""
+    ``<output>.meta.json`` + ``<output>.system.toml`` beside it.  ``compile_missing`` builds a
+    missing platform binary from an FMU's sources."""
     system, source = prepare(system, overrides)
     exp = system.experiment
     # the experiment is part of the system, so the written system reruns the same run
+    exp.start_time = exp.start_time if start_time is None else start_time
     exp.stop_time = exp.stop_time if stop_time is None else stop_time
     exp.step_size = exp.step_size if step_size is None else step_size
     exp.algorithm = exp.algorithm if algorithm is None else algorithm
     exp.output_interval = exp.output_interval if output_interval is None else output_interval
     t0 = time.perf_counter()
-    resolved = resolve(system)
+    resolved = resolve(system, compile_missing=compile_missing)
     with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress) as bar:
         frame = simulate(resolved, record=record, progress=bar.fraction)
     meta = metadata.describe(system, resolved, source=source, overrides=overrides,

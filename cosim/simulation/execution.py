@@ -16,7 +16,7 @@ from .instance import open_instance
 class Slave:
     """One FMU instance of the system with what the exchange needs to know about it."""
 
-    def __init__(self, name, path, md, parameters, step_multiple=1, tolerance=None):
+    def __init__(self, name, path, md, parameters, step_multiple=1, tolerance=None, start_time=0.0):
         self.name, self.md, self.step_multiple = name, md, step_multiple
         self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
                             for u in md.outputs}
@@ -25,7 +25,7 @@ class Slave:
         self.output_derivatives = (cs.maxOutputDerivativeOrder or 0) >= 1
         self.can_rollback = bool(cs.canGetAndSetFMUstate)
         self.tolerance = tolerance
-        self.fmu = open_instance(name, path, md, tolerance=tolerance)
+        self.fmu = open_instance(name, path, md, tolerance=tolerance, start_time=start_time)
         try:
             for key, value in parameters.items():
                 self.fmu.set(key, value)
@@ -139,7 +139,7 @@ class Execution:
         try:
             for name, comp in system.components.items():
                 ex.slaves[name] = Slave(name, resolved.fmus[name], resolved.descriptions[name], comp.parameters,
-                                        comp.step_multiple, tolerance)
+                                        comp.step_multiple, tolerance, system.experiment.start_time)
         except Exception:
             ex.free()
             raise
