@@ -18,6 +18,7 @@
 #include "cosim_model.h"
 
 #define INFO cosim_model
+#define RK4_MAX_SUBSTEPS 1e8
 
 /* FMI 2.0 instance states, as bits so a function can name where it is allowed. */
 enum {
@@ -604,6 +605,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         if (m->role[vr[k]] == ROLE_DERIVATIVE && ensure_derivatives(m) != fmi2OK) return fmi2Error;
         if (m->role[vr[k]] == ROLE_COMPUTED && ensure_outputs(m) != fmi2OK) return fmi2Error;
         value[k] = m->v.r[vr[k]];
+        if (!isfinite(value[k]))
+            return fail(m, "fmi2GetReal: '%s' is %s at t = %.17g s", INFO.reals[vr[k]].name,
+                        isnan(value[k]) ? "NaN" : "infinite", m->v.time);
     }
     return fmi2OK;
 }
@@ -803,6 +807,7 @@ static size_t serialized_size(void) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     GUARD("fmi2SerializedFMUstateSize", ST_ANY_ALIVE, -1);
     (void)FMUstate;
+    if (!size) return fail(m, "fmi2SerializedFMUstateSize: size pointer is NULL");
     *size = serialized_size();
     return fmi2OK;
 }
@@ -813,6 +818,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     char *p = serializedState;
     GUARD("fmi2SerializeFMUstate", ST_ANY_ALIVE, -1);
     if (!s || s->magic != SNAPSHOT_MAGIC) return fail(m, "fmi2SerializeFMUstate: the given FMUstate is not one of this FMU");
+    if (!serializedState) return fail(m, "fmi2SerializeFMUstate: serializedState is NULL");
     if (size < serialized_size())
         return fail(m, "fmi2SerializeFMUstate: buffer of %lu bytes is smaller than the %lu needed", (unsigned long)size,
                     (unsigned long)serialized_size());
@@ -841,12 +847,26 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     return fmi2OK;
 }
 
+static int valid_snapshot(const Snapshot *s) {
+    int k, one_state = s->state != 0 && (s->state & (s->state - 1)) == 0 && (s->state & ST_ANY_ALIVE) == s->state;
+    if (!one_state || !isfinite(s->time) || !isfinite(s->h_adaptive) || !isfinite(s->last_update)) return 0;
+    for (k = 0; k < INFO.n_real; k++) /* what the model computes is recomputed: only what it is given counts */
+        if (INFO.reals[k].kind != COSIM_CALCULATED && INFO.reals[k].kind != COSIM_OUTPUT &&
+            INFO.reals[k].kind != COSIM_DERIVATIVE && !isfinite(s->r[k]))
+            return 0;
+    for (k = 0; k < INFO.n_inputs; k++)
+        if (!isfinite(s->du[k])) return 0;
+    return 1;
+}
+
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     int header[SER_HEADER];
     const char *p = serializedState;
     Snapshot *s;
     GUARD("fmi2DeSerializeFMUstate", ST_ANY_ALIVE, -1);
+    if (!FMUstate || (!serializedState && size > 0))
+        return fail(m, "fmi2DeSerializeFMUstate: NULL %s", FMUstate ? "serializedState" : "FMUstate pointer");
     if (size != serialized_size())
         return fail(m, "fmi2DeSerializeFMUstate: %lu bytes given, a state of %s has %lu", (unsigned long)size,
                     INFO.model_name, (unsigned long)serialized_size());
@@ -871,6 +891,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     memcpy(s->i, p, sizeof(int) * INFO.n_int);
     p += sizeof(int) * INFO.n_int;
     memcpy(s->b, p, sizeof(int) * INFO.n_bool);
+    /* a damaged buffer must not become a state that reports NaN or an impossible FMI state */
+    if (!valid_snapshot(s)) {
+        snapshot_free(m, s);
+        return fail(m, "fmi2DeSerializeFMUstate: the data is not a serialized state of %s (damaged values)",
+                    INFO.model_name);
+    }
     if (*FMUstate) fmi2FreeFMUstate(c, FMUstate);
     *FMUstate = s;
     return fmi2OK;
@@ -901,6 +927,11 @@ static fmi2Status directional(Instance *m, const char *fn, const fmi2ValueRefere
             release(m, out);
             return fail(m, "%s: '%s' is not an output or a derivative", fn, INFO.reals[vr].name);
         }
+        if (!isfinite(out_values[k])) {
+            release(m, out);
+            return fail(m, "%s: the derivative of '%s' is not finite at t = %.17g s", fn, INFO.reals[vr].name,
+                        m->v.time);
+        }
     }
     release(m, out);
     return fmi2OK;
@@ -923,6 +954,10 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
         if (check_vr(m, "fmi2GetDirectionalDerivative", vr, INFO.n_real) != fmi2OK) {
             release(m, seed);
             return fmi2Error;
+        }
+        if (!isfinite(dvKnown[k])) {
+            release(m, seed);
+            return fail(m, "fmi2GetDirectionalDerivative: seed of '%s' is not finite", INFO.reals[vr].name);
         }
         if (m->role[vr] == ROLE_STATE) seed[m->role_index[vr]] += dvKnown[k];
         else if (m->role[vr] == ROLE_INPUT) seed[INFO.n_states + m->role_index[vr]] += dvKnown[k];
@@ -1103,6 +1138,9 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
             status = fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output or a derivative",
                           INFO.reals[vr[j]].name);
         }
+        if (status == fmi2OK && !isfinite(value[j]))
+            status = fail(m, "fmi2GetRealOutputDerivatives: the derivative of '%s' is not finite at t = %.17g s",
+                          INFO.reals[vr[j]].name, m->v.time);
     }
     return status;
 }
@@ -1116,6 +1154,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     if (!(h > 0) || !isfinite(h)) return fail(m, "fmi2DoStep: communication step size must be positive, got %g", h);
     if (fabs(t0 - m->v.time) > 1e-9 * fmax(1.0, fabs(t0)))
         return fail(m, "fmi2DoStep: step starts at t = %.17g s but the FMU is at t = %.17g s", t0, m->v.time);
+    if (m->stop_time_defined && t0 + h > m->stop_time + 1e-9 * fmax(1.0, fabs(m->stop_time)))
+        return fail(m, "fmi2DoStep: the step to t = %.17g s goes past the stop time %.17g s set in fmi2SetupExperiment",
+                    t0 + h, m->stop_time);
+    /* the substep count is an int, and a step of more substeps than this does not end in useful time */
+    if (INFO.n_states > 0 && m->v.i[INFO.vr_solver_method] != 2 && h / m->h_sub > RK4_MAX_SUBSTEPS)
+        return fail(m, "%s: a communication step of %g s needs %.3g RK4 substeps of %g s (at most %g); "
+                    "take shorter steps", INFO.model_name, h, ceil(h / m->h_sub), m->h_sub, RK4_MAX_SUBSTEPS);
     if (ensure_extension(m) != fmi2OK) return fmi2Error;
     for (k = 0; k < INFO.n_inputs; k++) m->u0[k] = m->v.r[INFO.input_vr[k]];
     /* d[n+1] = f(d[n], u[n], x[n], h): evaluated from the values at the start of the step */
