@@ -1,0 +1,43 @@
+"""FMI call fuzzing of every exported FMU, each run in a subprocess so a crash or a hang is a failure, not the end.
+
+bench/fuzz_fmi.py drives a fuzzed and a shadow instance with hypothesis state machines over the raw
+FMI 2.0 functions; a longer campaign is `python bench/fuzz_fmi.py FMU --examples 2000 --random`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import fmus
+from cosim import export
+
+ROOT = Path(__file__).resolve().parents[1]
+FUZZ = ROOT / "bench" / "fuzz_fmi.py"
+EXAMPLES = 15
+TIMEOUT_S = 300
+
+
+def fuzz(fmu: Path, kind: str, examples=EXAMPLES, env=None):
+    """Run the fuzzer; return (exit code, summary, stderr). A crash or a hang shows in the exit code."""
+    proc = subprocess.run([sys.executable, str(FUZZ), str(fmu), "--kind", kind, "--examples", str(examples),
+                           "--hang-seconds", "20"], capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
+    lines = proc.stdout.strip().splitlines()
+    summary = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else None
+    return proc.returncode, summary, proc.stderr
+
+
+@pytest.mark.parametrize("kind", ["CS", "ME"])
+@pytest.mark.parametrize("name", fmus.names())
+def test_fmi_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir):
+    path = export(fmus.get(name), fmu_dir).path
+    code, summary, stderr = fuzz(path, kind)
+    assert summary is not None, f"the fuzzer died (exit {code}): {stderr[-3000:]}"
+    assert summary["failure"] is None, stderr[-6000:]
+    assert code == 0
+    # it did explore: illegal calls were made and each one was recovered from
+    assert summary["sequences"] >= EXAMPLES and summary["illegal_calls"] > 50
+    assert summary["recoveries"] >= summary["illegal_calls"]
