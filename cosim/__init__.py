@@ -18,11 +18,12 @@ def __getattr__(name):
     raise AttributeError(f"module 'cosim' has no attribute '{name}'")
 
 
-def export(model, out_dir=None, *, force=False):
-    """Export a declared model to ``out_dir/<name>.fmu`` (see cosim.modeling.exporter.export)."""
+def export(model, out_dir=None, *, force=False, sanitize=None):
+    """Export a declared model to ``out_dir/<name>.fmu`` (see cosim.modeling.exporter.export);
+    ``sanitize=True`` builds it with AddressSanitizer and UndefinedBehaviorSanitizer."""
     from .modeling.exporter import export as _export
 
-    return _export(model, out_dir, force=force)
+    return _export(model, out_dir, force=force, sanitize=sanitize)
 
 
 def simulate(system, **options):

@@ -35,6 +35,11 @@ RUNTIME_DIR = Path(__file__).parent / "runtime"
 RUNTIME_FILES = ("fmi2_runtime.c", "cosim_model.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=default")
+# a checking build: memory errors and undefined behaviour reported at the faulting line.  The binary
+# needs the sanitizer runtime loaded first (LD_PRELOAD of libasan into the importing process).
+SANITIZE_CFLAGS = ("-std=c99", "-O1", "-g", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable",
+                   "-fvisibility=default", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
+                   "-fno-sanitize-recover=undefined")
 
 
 @dataclass(frozen=True)
@@ -97,8 +102,17 @@ def _documentation(lay: Layout) -> str:
     )
 
 
-def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False) -> ExportResult:
-    """Export ``model`` to ``out_dir/<name>.fmu``; skip the build if it is up to date."""
+def sanitize_requested() -> bool:
+    """``COSIM_SANITIZE=1`` makes every export a sanitizer build."""
+    return os.environ.get("COSIM_SANITIZE", "") not in ("", "0")
+
+
+def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False,
+           sanitize: bool | None = None) -> ExportResult:
+    """Export ``model`` to ``out_dir/<name>.fmu``; skip the build if it is up to date.
+
+    ``sanitize`` (default: ``COSIM_SANITIZE``) compiles with AddressSanitizer and
+    UndefinedBehaviorSanitizer; such an FMU loads only into a process that preloads libasan."""
     from .layout import build
     from .model_description import model_description
 
@@ -106,9 +120,10 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
     files = _sources(model, lay)
     cc = _compiler()
     source_names = ["model.c", "fmi2_runtime.c"] + [s.name for s in model.c_sources]
+    cflags = SANITIZE_CFLAGS if (sanitize_requested() if sanitize is None else sanitize) else CFLAGS
 
     digest = hashlib.sha256()
-    digest.update(f"cosim {__version__}\n{' '.join(CFLAGS)}\n".encode())
+    digest.update(f"cosim {__version__}\n{' '.join(cflags)}\n".encode())
     digest.update(model_description(lay, "@GUID@", source_names).encode())
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + files[name].encode() + b"\0")
@@ -132,7 +147,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
         for name, text in files.items():
             (src / name).write_text(text)
         binary = tmp / f"{model.name}.so"
-        cmd = [cc, *CFLAGS, f"-I{src}", *(str(src / n) for n in source_names), "-o", str(binary), "-lm"]
+        cmd = [cc, *cflags, f"-I{src}", *(str(src / n) for n in source_names), "-o", str(binary), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise ExportError(f"{model.name}: the C compiler failed:\n{proc.stderr.strip()}\ncommand: {' '.join(cmd)}")
@@ -143,6 +158,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             "spectral_radius_nominal_1_per_s": lay.spectral_radius_nominal,
             "event_indicators": [str(z) for z in lay.event_indicators],
             "at_rest_parameters": model.at_rest,
+            "compiler_flags": list(cflags),
         }
         partial = out / f".{model.name}.fmu.{os.getpid()}.part"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
