@@ -4,6 +4,7 @@ Messages name the file, the component and the connector."""
 
 from __future__ import annotations
 
+import math
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,9 @@ from .. import units
 from ..errors import CosimError
 from ..modeling import registry
 from .spec import ALGORITHMS, ComponentSpec, ConnectionSpec, System
+
+
+MAX_STEPS = 1e10  # a run of more base steps would not end in a working day
 
 
 @dataclass
@@ -54,12 +58,24 @@ def resolve(system: System, fmu_dir: Path | None = None, compile_missing: bool =
     if not system.components:
         raise system.error("the system has no components")
     exp = system.experiment
+    for key in ("start_time", "stop_time", "step_size", "tolerance", "output_interval"):
+        value = getattr(exp, key)
+        if key == "output_interval" and value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise system.error(f"experiment {key} must be a finite number, got {value!r}")
+    if not isinstance(exp.algorithm, str) or not isinstance(exp.extrapolate, bool):
+        raise system.error("experiment algorithm must be a name and extrapolate true or false")
     if exp.algorithm not in ALGORITHMS:
         raise system.error(f"unknown algorithm '{exp.algorithm}' (allowed: {', '.join(ALGORITHMS)})")
     if not exp.step_size > 0:
         raise system.error(f"experiment step_size must be positive, got {exp.step_size}")
     if not exp.stop_time > exp.start_time:
         raise system.error(f"experiment stop_time {exp.stop_time} must be after start_time {exp.start_time}")
+    steps = (exp.stop_time - exp.start_time) / exp.step_size
+    if steps > MAX_STEPS:
+        raise system.error(f"experiment from {exp.start_time} s to {exp.stop_time} s in steps of {exp.step_size} s "
+                           f"is {steps:.3g} steps (at most {MAX_STEPS:.0e})")
     paths, descriptions = {}, {}
     for name, comp in system.components.items():
         path = _component_fmu(system, comp, fmu_dir)
@@ -164,6 +180,8 @@ def _check_parameters(system: System, comp: ComponentSpec, md):
         expected = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}[var.type]
         if isinstance(value, bool) and var.type != "Boolean" or not isinstance(value, expected):
             raise system.error(f"component '{comp.name}': '{key}' is {var.type}, got {value!r}")
+        if var.type == "Real" and not math.isfinite(value):
+            raise system.error(f"component '{comp.name}': '{key}' = {value} is not a finite number")
         if var.type in ("Real", "Integer"):
             lo = float(var.min) if var.min is not None else None
             hi = float(var.max) if var.max is not None else None

@@ -54,7 +54,8 @@ def _validate(root, schema: str, where: str):
     try:
         validate_tree(root, schema)
     except Exception as exc:
-        raise SystemDescriptionError(f"{where}: not valid SSP 1.0: {exc}") from None
+        reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        raise SystemDescriptionError(f"{where}: not valid SSP 1.0: {reason}") from None
 
 
 # ------------------------------------------------------------------ writing

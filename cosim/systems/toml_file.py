@@ -37,6 +37,9 @@ def read_toml(path: Path) -> System:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise SystemDescriptionError(f"{path}: not valid TOML: not UTF-8 text ({exc.reason} at byte {exc.start})") \
+            from None
     except tomllib.TOMLDecodeError as exc:
         raise SystemDescriptionError(f"{path}: not valid TOML: {exc}") from None
     return from_dict(data, source=path)
@@ -51,26 +54,41 @@ def from_dict(data: dict, source: Path | None = None) -> System:
             raise SystemDescriptionError(f"{where}: {what}: unknown key(s) {', '.join(extra)} "
                                          f"(allowed: {', '.join(sorted(allowed))})")
 
+    def expect(value, kind, what):
+        if not isinstance(value, kind) or isinstance(value, bool):  # a TOML boolean is never a number here
+            names = {dict: "a table", list: "an array of tables", str: "a string", (int, float): "a number"}
+            raise SystemDescriptionError(f"{where}: {what} must be {names.get(kind, kind)}, got {value!r}"[:300])
+        return value
+
     unknown(data, {"system", "experiment", "components", "connections"}, "top level")
-    name = data.get("system", {}).get("name", source.stem if source else "system")
-    exp_data = data.get("experiment", {})
+    name = expect(expect(data.get("system", {}), dict, "[system]").get("name", source.stem if source else "system"),
+                  str, "system name")
+    exp_data = expect(data.get("experiment", {}), dict, "[experiment]")
     unknown(exp_data, _EXPERIMENT_KEYS, "[experiment]")
     experiment = Experiment(**exp_data)
     components = {}
-    for cname, cdata in data.get("components", {}).items():
+    for cname, cdata in expect(data.get("components", {}), dict, "components").items():
         if not isinstance(cdata, dict):
             raise SystemDescriptionError(f"{where}: component '{cname}' must be a table")
         unknown(cdata, _COMPONENT_KEYS, f"component '{cname}'")
+        for key in ("fmu", "model"):
+            if key in cdata:
+                expect(cdata[key], str, f"component '{cname}' {key}")
         components[cname] = ComponentSpec(cname, cdata.get("fmu"), cdata.get("model"),
-                                          dict(cdata.get("parameters", {})), cdata.get("step_multiple", 1))
+                                          dict(expect(cdata.get("parameters", {}), dict,
+                                                      f"component '{cname}' parameters")),
+                                          cdata.get("step_multiple", 1))
     connections = []
-    for k, cdata in enumerate(data.get("connections", [])):
+    for k, cdata in enumerate(expect(data.get("connections", []), list, "connections")):
+        expect(cdata, dict, f"connection {k + 1}")
         unknown(cdata, _CONNECTION_KEYS, f"connection {k + 1}")
         for key in ("from", "to"):
             if key not in cdata:
                 raise SystemDescriptionError(f"{where}: connection {k + 1} has no '{key}'")
-        connections.append(ConnectionSpec(cdata["from"], cdata["to"], float(cdata.get("factor", 1.0)),
-                                          float(cdata.get("offset", 0.0))))
+            expect(cdata[key], str, f"connection {k + 1} '{key}'")
+        connections.append(ConnectionSpec(cdata["from"], cdata["to"],
+                                          float(expect(cdata.get("factor", 1.0), (int, float), f"connection {k + 1} factor")),
+                                          float(expect(cdata.get("offset", 0.0), (int, float), f"connection {k + 1} offset"))))
     base = source.parent if source else Path.cwd()
     return System(name, components, connections, experiment, source, base)
 

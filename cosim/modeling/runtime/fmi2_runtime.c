@@ -18,7 +18,7 @@
 #include "cosim_model.h"
 
 #define INFO cosim_model
-#define RK4_MAX_SUBSTEPS 1e8
+#define RK4_MAX_SUBSTEPS 1e6
 
 /* FMI 2.0 instance states, as bits so a function can name where it is allowed. */
 enum {
