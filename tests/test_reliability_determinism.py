@@ -1,0 +1,94 @@
+"""Same system, same seed: bit-identical results across runs, the Python and the compiled loop, and Dask
+sweeps on one or two workers (whose points match a run in this process)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.simulation.simulate import simulate
+from cosim.systems import load_system, resolve
+from orchestrator import overrides as _overrides
+from orchestrator import run as _run
+from orchestrator import sweep_file
+from orchestrator.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+LEV = ROOT / "systems" / "lev_quarter.toml"  # ISO 8608 class D random road (seeded) and the evaluation FMU
+STOP = 0.5
+
+
+def bits(frame: pd.DataFrame) -> np.ndarray:
+    return np.ascontiguousarray(frame.to_numpy(dtype=float)).view(np.uint64)
+
+
+@pytest.fixture(scope="module")
+def resolved(fmu_dir):
+    system = load_system(LEV)
+    system.experiment.stop_time = STOP
+    return resolve(system, fmu_dir)
+
+
+def test_two_runs_are_bit_identical_and_the_seed_matters(resolved, fmu_dir):
+    first, second = simulate(resolved), simulate(resolved)
+    assert list(first.columns) == list(second.columns) and len(first) == round(STOP / 1e-3) + 1
+    assert np.array_equal(bits(first), bits(second))
+    other = load_system(LEV)
+    other.experiment.stop_time = STOP
+    other.components["road"].parameters["random.seed"] = 2
+    reseeded = simulate(resolve(other, fmu_dir))
+    assert not np.array_equal(bits(first), bits(reseeded))  # the road is random: the seed must show
+
+
+def test_python_loop_and_compiled_loop_are_bit_identical(resolved):
+    compiled, python = simulate(resolved, fast=True), simulate(resolved, fast=False)
+    assert np.array_equal(bits(compiled), bits(python))
+
+
+SWEEP = f"""
+[sweep]
+mode = "list"
+stop_time = {STOP}
+record = ["body.body.a", "tire.tire.F"]
+[parameters]
+"car.d_bw" = [800.0, 1300.0]
+"road.random.seed" = [1, 7]
+"""
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    from dask.distributed import Client, LocalCluster
+
+    folder = tmp_path_factory.mktemp("determinism")
+    (folder / "sweep.toml").write_text(SWEEP)
+    plan = sweep_file.read(folder / "sweep.toml")
+    out = {}
+    for workers in (1, 2):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        try:
+            with Client(cluster) as client:
+                run_sweep(LEV, plan, folder / f"w{workers}", client=client, progress=False)
+        finally:
+            cluster.close()
+        out[workers] = folder / f"w{workers}"
+    return plan, out
+
+
+def test_sweep_points_are_bit_identical_on_one_and_two_workers_and_in_process(sweeps):
+    plan, out = sweeps
+    for point in plan.points:
+        one = pd.read_parquet(out[1] / "points" / f"{point.id}.parquet")
+        two = pd.read_parquet(out[2] / "points" / f"{point.id}.parquet")
+        assert list(one.columns) == list(two.columns)
+        assert np.array_equal(bits(one), bits(two)), point.id
+        here = _run.run(LEV, overrides=_overrides.parse([f"{k}={v}" for k, v in point.overrides.items()]),
+                        stop_time=STOP, record=list(one.columns[1:]), progress=False).frame
+        assert np.array_equal(bits(here), bits(one)), point.id
+    first, last = (pd.read_parquet(out[1] / "points" / f"{p.id}.parquet") for p in (plan.points[0], plan.points[-1]))
+    assert not np.array_equal(bits(first), bits(last))
