@@ -47,3 +47,11 @@ class LinearizationError(CosimError):
 
 class SwitchNearWarning(CosimError, UserWarning):
     """A switch (event indicator) sits near the operating point: the linear model holds only on one side of it."""
+
+
+class SimulationStopped(FMUError):
+    """An FMU failed during a run; ``results`` holds every row computed before it (up to the last good step)."""
+
+    def __init__(self, message: str, results=None, time: float = float("nan")):
+        super().__init__(message)
+        self.results, self.time = results, time

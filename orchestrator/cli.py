@@ -157,6 +157,8 @@ def _run(args):
                   output_interval=args.output_interval, output=output)
     print(f"{res.path}: {len(res.frame)} rows x {len(res.frame.columns) - 1} signals "
           f"({res.meta['elapsed_s']:.1f} s); metadata in {res.path.with_name(res.path.stem + '.meta.json')}")
+    if "stopped" in res.meta:  # an FMU ended the simulation early, as it may
+        print(f"  {res.meta['stopped']}")
     crit = res.criteria
     for key in ("body.weighted_rms", "body.rms", "tire.dynamic.rms", "driver.weighted_rms", "middle.weighted_rms",
                 "rear.weighted_rms", "K_ges"):

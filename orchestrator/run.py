@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from cosim.errors import SimulationStopped
 from cosim.simulation.simulate import simulate, write_results
 from cosim.systems import System, load_system, resolve
 
@@ -60,12 +61,20 @@ def run(system: System | str | Path, *, overrides=None, start_time=None, stop_ti
     exp.output_interval = exp.output_interval if output_interval is None else output_interval
     t0 = time.perf_counter()
     resolved = resolve(system, compile_missing=compile_missing)
+    stopped = None
     with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress) as bar:
-        frame = simulate(resolved, record=record, progress=bar.fraction)
+        try:
+            frame = simulate(resolved, record=record, progress=bar.fraction)
+        except SimulationStopped as exc:  # an FMU failed: the rows before it are results all the same
+            stopped, frame = exc, exc.results
     meta = metadata.describe(system, resolved, source=source, overrides=overrides,
                              options={"record": record}, elapsed=time.perf_counter() - t0)
+    if stopped is not None or frame.attrs.get("ended_by"):
+        meta["stopped"] = str(stopped) if stopped is not None else frame.attrs["ended_by"]
     path = None
-    if output is not None:
+    if output is not None and len(frame):
         path = write_results(frame, output)
         metadata.write(path, meta, system)
+    if stopped is not None:
+        raise stopped
     return RunResult(frame, meta, path)

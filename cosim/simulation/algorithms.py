@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
-from ..errors import CosimError
+from ..errors import CosimError, FMUError
 from .execution import Execution, Slave, upstream_links
 from .fastloop import LoopPlan
 
@@ -53,9 +53,9 @@ class Algorithm(ABC):
     def _do_step(slave: Slave, t: float, h: float):
         try:
             slave.fmu.doStep(t, h)
+        except FMUError:  # names the component, the step and the FMU's message already; FMUTerminated stays one
+            raise
         except Exception as exc:
-            from ..errors import FMUError
-
             raise FMUError(f"component '{slave.name}': doStep at t = {t} s failed: {exc}") from None
 
 

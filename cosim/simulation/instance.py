@@ -16,6 +16,7 @@ FMI version; the compiled loop takes its function pointers from ``function_addre
 
 from __future__ import annotations
 
+import logging
 from collections import deque
 from ctypes import c_void_p, cast
 
@@ -32,6 +33,7 @@ from fmpy.fmi2 import (
 
 from ..errors import FMUError, FMUTerminated
 
+_log = logging.getLogger("cosim.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 LOG_KEPT = 100  # messages kept per instance: enough to explain a failure, bounded for long runs
@@ -74,6 +76,8 @@ class FMI2Instance:
             self.messages.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
                                   (category or b"").decode("utf-8", "replace"),
                                   (message or b"").decode("utf-8", "replace")))
+            if status == 1:  # fmi2Warning: the run goes on, the user hears of it
+                _log.warning("component '%s': %s", self.name, self.messages[-1][2])
 
         cb = fmi2CallbackFunctions()
         self._logger = fmi2CallbackLoggerTYPE(logger)  # C holds the pointer: keep the Python object alive
@@ -85,6 +89,14 @@ class FMI2Instance:
     @property
     def log(self) -> str:
         return "\n".join(m for _, _, m in self.messages)
+
+    def last_message(self) -> str:
+        """': <the FMU's last warning or error message>' ('' if it logged none), to end an error text."""
+        return self._last_message()
+
+    def ended_simulation(self) -> bool:
+        """After a fmi2Discard: did the FMU end the simulation (fmi2Terminated)?"""
+        return self._terminated()
 
     def _last_message(self) -> str:
         for status, _, message in reversed(self.messages):

@@ -6,15 +6,18 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..errors import CosimError
+from ..errors import CosimError, FMUError, FMUTerminated, SimulationStopped
 from ..systems import ResolvedSystem, System, load_system, resolve
 from . import algorithms
 from .execution import Execution
+
+_log = logging.getLogger("cosim.simulation")
 
 
 def default_record(resolved: ResolvedSystem) -> list[str]:
@@ -59,6 +62,7 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
     n_out = n_steps // every + 1
     data = np.empty((n_out, len(keys)))
     ex = execution or Execution.create(resolved, tolerance=getattr(algorithm, "tolerance", None))
+    done, now, stop = [0], [t0], None  # rows recorded, time of the step under way, what stopped the run
     try:
         algorithm.prepare(ex)
         slaves = [ex.slaves[p.component] for p in probes]
@@ -78,18 +82,20 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
         def sample(row):
             for j, (get, vr) in enumerate(getters):
                 data[row, j] = get(vr)[0]
+            done[0] = row + 1
 
         plan = algorithm.loop_plan(ex) if fast and not drives else None
         if plan is not None:
             from .fastloop import run_fixed_step
 
-            run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
+            done[0] = run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
         elif algorithm.variable_step:
             if drives:
                 raise CosimError("inputs driven from Python need a fixed-step algorithm")
             ex.exchange(t0, rates=algorithm.extrapolate)
             sample(0)  # the adaptive algorithm exchanges in dependency order
             for k in range(1, n_out):
+                now[0] = t0 + (k - 1) * every * h
                 algorithm.advance(ex, t0 + (k - 1) * every * h, t0 + k * every * h)
                 ex.exchange(t0 + k * every * h, rates=algorithm.extrapolate)
                 sample(k)
@@ -97,6 +103,7 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
                     progress(k / (n_out - 1))
         else:
             for n in range(n_steps + 1):
+                now[0] = t0 + n * h
                 drive(t0 + n * h)
                 ex.exchange(t0 + n * h, rates=algorithm.extrapolate, simultaneous=algorithm.simultaneous)
                 if n % every == 0:
@@ -105,11 +112,23 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
                         progress(n / n_steps)
                 if n < n_steps:
                     algorithm.step(ex, n, t0)
+    except FMUError as exc:  # an FMU ended or failed the run: what was computed before is kept
+        stop = exc
+        done[0] = getattr(exc, "rows", done[0])
+        now[0] = getattr(exc, "time", now[0])
     finally:
         if execution is None:
             ex.free()
-    frame = pd.DataFrame(data, columns=keys)
-    frame.insert(0, "time", t0 + np.arange(n_out) * every * h)
+    rows = n_out if stop is None else done[0]
+    frame = pd.DataFrame(data[:rows], columns=keys)
+    frame.insert(0, "time", t0 + np.arange(rows) * every * h)
+    if isinstance(stop, FMUTerminated):
+        _log.info("%s; results up to t = %.9g s", stop, frame["time"].iloc[-1] if rows else t0)
+        frame.attrs["ended_by"] = str(stop)
+    elif stop is not None:
+        last = f"results kept up to t = {frame['time'].iloc[-1]:.9g} s" if rows else "no results"
+        raise SimulationStopped(f"{stop} (the run stopped at t = {now[0]:.9g} s; {last})", results=frame,
+                                time=now[0]) from None
     return frame
 
 

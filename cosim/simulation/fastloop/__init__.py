@@ -28,7 +28,9 @@ from ctypes import (
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ...errors import ExportError, FMUError
+from ...errors import ExportError, FMUError, FMUTerminated
+
+STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 SOURCE = Path(__file__).with_name("master_loop.c")
 _lib = None
@@ -75,6 +77,7 @@ class Plan(Structure):
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
         ("h", c_double), ("t0", c_double), ("n_steps", c_long), ("every", c_int),
         ("out", POINTER(c_double)), ("progress", PROGRESS), ("message", c_char_p), ("message_len", c_int),
+        ("rows", c_long), ("failed_slave", c_int), ("failed_status", c_int), ("failed_time", c_double),
     ]
 
 
@@ -178,8 +181,26 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     message = create_string_buffer(1024)
     p.message, p.message_len = cast(message, c_char_p), 1024
     rc = lib.cosim_run_fixed_step(p)
-    if rc != 0:
-        raise FMUError(f"simulation stopped: {message.value.decode(errors='replace')}")
     import numpy as np
 
-    data[:] = np.ctypeslib.as_array(out)[: data.size].reshape(data.shape)
+    rows = p.rows if rc != 0 else data.shape[0]
+    data[:rows] = np.ctypeslib.as_array(out)[: rows * data.shape[1]].reshape(rows, data.shape[1])
+    if rc != 0:
+        slave = slaves[p.failed_slave] if p.failed_slave >= 0 else None
+        raise _stop(slave, p.failed_status, p.failed_time, slave.step_multiple * plan.h if slave else 0.0,
+                    message.value.decode(errors="replace"), rows)
+    return rows
+
+
+def _stop(slave, status, t, h, message, rows):
+    """The error the Python loop would raise for the same failure, carrying the rows computed."""
+    if slave is not None and status == 2 and slave.fmu.ended_simulation():
+        exc = FMUTerminated(f"component '{slave.name}' ended the simulation at t = {t + h:.9g} s"
+                            f"{slave.fmu.last_message()}", component=slave.name, time=t)
+    elif slave is not None:
+        exc = FMUError(f"{message.split(' returned status')[0]} failed ({STATUS_NAMES.get(status, status)})"
+                       f"{slave.fmu.last_message()}")
+    else:
+        exc = FMUError(f"simulation stopped: {message}")
+    exc.rows, exc.time = rows, t
+    return exc

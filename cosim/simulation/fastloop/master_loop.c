@@ -52,6 +52,10 @@ typedef struct {
     progress_t progress;
     char *message;
     int message_len;
+    long rows;         /* out: rows sampled so far (kept when a slave stops the run) */
+    int failed_slave;  /* out: the slave whose call failed, -1 if none */
+    int failed_status; /* out: its FMI status */
+    double failed_time;
 } plan;
 
 static const int ORDER1 = 1;
@@ -59,6 +63,9 @@ static const int ORDER1 = 1;
 static int fail(plan *p, int slave, const char *what, double t, int status) {
     snprintf(p->message, (size_t)p->message_len, "component '%s': %s at t = %.17g s returned status %d",
              p->names[slave], what, t, status);
+    p->failed_slave = slave;
+    p->failed_status = status;
+    p->failed_time = t;
     return status > 0 ? status : 3;
 }
 
@@ -125,6 +132,7 @@ static int sample(plan *p, long row, double t) {
         }
         if (st > 1) return fail(p, s, "fmi2Get", t, st);
     }
+    p->rows = row + 1;
     return 0;
 }
 
@@ -168,6 +176,8 @@ static int gauss_seidel(plan *p, long n, double t) {
 int cosim_run_fixed_step(plan *p) {
     long n, report = p->n_steps / 100 > 0 ? p->n_steps / 100 : 1;
     int s, rc;
+    p->rows = 0;
+    p->failed_slave = -1;
     for (n = 0; n <= p->n_steps; n++) {
         double t = p->t0 + n * p->h;
         if ((rc = exchange(p, t))) return rc;

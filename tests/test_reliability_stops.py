@@ -1,0 +1,255 @@
+"""FMUs that end a run, warn or fail mid-run: the run stops there (or goes on), keeps every result computed
+before, and says which component stopped it at which time, in Python, in the compiled loop and in `cosim run`.
+
+The FMU under test is a tiny hand-written C FMU ("Stopper", Co-Simulation only): its output y is the time,
+and three parameters make it end the simulation (fmi2Discard + fmi2Terminated), fail (fmi2Error) or warn
+(fmi2Warning) once a step passes them, as FMUs from other tools do."""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.errors import FMUError, SimulationStopped
+from cosim.simulation.simulate import simulate
+from cosim.systems import System
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Stopper" guid="{8c4e810f-3df3-4a00-8276-176fa3c9f000}"
+  numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="Stopper" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="y" valueReference="0" causality="output" variability="continuous" initial="exact">
+      <Real start="0"/></ScalarVariable>
+    <ScalarVariable name="stop_at" valueReference="1" causality="parameter" variability="fixed"><Real start="1e9"/>
+    </ScalarVariable>
+    <ScalarVariable name="fail_at" valueReference="2" causality="parameter" variability="fixed"><Real start="1e9"/>
+    </ScalarVariable>
+    <ScalarVariable name="warn_at" valueReference="3" causality="parameter" variability="fixed"><Real start="1e9"/>
+    </ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="1" dependencies=""/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+SOURCE = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+
+typedef struct { fmi2CallbackFunctions cb; char name[64]; double time, r[4]; int init, terminated, warned; } S;
+
+static void say(S *s, fmi2Status st, const char *fmt, double t) {
+    char buf[256];
+    snprintf(buf, sizeof buf, fmt, t);
+    if (s->cb.logger) s->cb.logger(s->cb.componentEnvironment, s->name, st, st == fmi2OK ? "logAll" : "logStatusError", buf);
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    S *s = calloc(1, sizeof(S));
+    s->cb = *cb;
+    strncpy(s->name, name, sizeof s->name - 1);
+    s->r[1] = s->r[2] = s->r[3] = 1e9;
+    return s;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1) {
+    ((S *)c)->time = t0;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((S *)c)->init = 1; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    S *s = c;
+    if (s->r[1] < 0) { say(s, fmi2Error, "Stopper: stop_at must be >= 0, got %g", s->r[1]); return fmi2Error; }
+    s->init = 0;
+    return fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component c) {
+    S *s = c;
+    if (s->init) { say(s, fmi2Error, "fmi2Terminate may not be called in initialization mode (t = %g)", s->time); return fmi2Error; }
+    return fmi2OK;
+}
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    S *s = c;
+    size_t k;
+    for (k = 0; k < n; k++) v[k] = vr[k] == 0 ? s->time : s->r[vr[k]];
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    S *s = c;
+    size_t k;
+    for (k = 0; k < n; k++) if (vr[k] < 4) s->r[vr[k]] = v[k];
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set) {
+    S *s = c;
+    if (s->terminated) { say(s, fmi2Error, "Stopper: doStep after the end at t = %g", t); return fmi2Error; }
+    if (t + h > s->r[1] + 1e-9) {
+        s->terminated = 1;
+        say(s, fmi2OK, "Stopper: end of the track at t = %g", t);
+        return fmi2Discard;
+    }
+    if (t + h > s->r[2] + 1e-9) { say(s, fmi2Error, "Stopper: fail_at passed in the step from t = %g s", t); return fmi2Error; }
+    s->time = t + h;
+    if (s->time > s->r[3] + 1e-9 && !s->warned) {
+        s->warned = 1;
+        say(s, fmi2Warning, "Stopper: warn_at passed at t = %g s", s->time);
+        return fmi2Warning;
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    *v = k == fmi2Terminated && ((S *)c)->terminated;
+    return fmi2OK;
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { *v = ((S *)c)->time; return fmi2OK; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { *v = fmi2OK; return fmi2OK; }
+
+#define NOT_PROVIDED(decl) decl { return fmi2Error; }
+NOT_PROVIDED(fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]))
+NOT_PROVIDED(fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]))
+NOT_PROVIDED(fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]))
+NOT_PROVIDED(fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]))
+NOT_PROVIDED(fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]))
+NOT_PROVIDED(fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]))
+NOT_PROVIDED(fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st))
+NOT_PROVIDED(fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n))
+NOT_PROVIDED(fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n))
+NOT_PROVIDED(fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+             const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]))
+NOT_PROVIDED(fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+             const fmi2Integer o[], const fmi2Real v[]))
+NOT_PROVIDED(fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+             const fmi2Integer o[], fmi2Real v[]))
+NOT_PROVIDED(fmi2Status fmi2CancelStep(fmi2Component c))
+NOT_PROVIDED(fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v))
+NOT_PROVIDED(fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v))
+"""
+
+
+@pytest.fixture(scope="module")
+def stopper(tmp_path_factory):
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        pytest.skip(f"building the test FMU needs a C compiler ('{cc}')")
+    tmp = tmp_path_factory.mktemp("stopper")
+    (tmp / "stopper.c").write_text(SOURCE)
+    lib = tmp / "Stopper.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(tmp / "stopper.c"),
+                    "-o", str(lib)], check=True, capture_output=True)
+    fmu = tmp / "Stopper.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", MODEL_DESCRIPTION)
+        zf.write(lib, f"binaries/{fmpy.platform}/Stopper{fmpy.sharedLibraryExtension}")
+    return fmu
+
+
+def system(stopper, core_fmus, **parameters) -> System:
+    """The stopper's time drives a tire's road height (so a real FMU's results are kept too)."""
+    return System.of({"s": (str(stopper), parameters), "tire": str(core_fmus["Tire"])}, [("s.y", "tire.road.z")],
+                     stop_time=1.0, step_size=1e-3, algorithm="jacobi")
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["compiled loop", "python loop"])
+def test_an_fmu_that_ends_the_simulation_stops_the_run_there_and_keeps_the_results(stopper, core_fmus, fast):
+    full = simulate(system(stopper, core_fmus), fast=fast)
+    ended = simulate(system(stopper, core_fmus, stop_at=0.2505), fast=fast)
+    # the step from 0.250 s would pass 0.2505 s: 0.250 s is the last point every component reached
+    assert len(full) == 1001 and len(ended) == 251 and ended["time"].iloc[-1] == pytest.approx(0.25, abs=1e-12)
+    assert "component 's' ended the simulation" in ended.attrs["ended_by"]
+    assert np.array_equal(ended.to_numpy(), full.to_numpy()[:251])
+    assert ended["s.y"].iloc[-1] == pytest.approx(0.25, abs=1e-12)
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["compiled loop", "python loop"])
+def test_an_fmu_error_stops_the_run_naming_component_and_time_and_keeps_what_came_before(stopper, core_fmus, fast):
+    full = simulate(system(stopper, core_fmus), fast=fast)
+    with pytest.raises(SimulationStopped) as info:
+        simulate(system(stopper, core_fmus, fail_at=0.3), fast=fast)
+    message = str(info.value)
+    assert "component 's'" in message and "fail_at passed in the step from t = 0.3 s" in message
+    assert "the run stopped at t = 0.3 s; results kept up to t = 0.3 s" in message
+    kept = info.value.results
+    assert len(kept) == 301 and np.array_equal(kept.to_numpy(), full.to_numpy()[:301])
+    assert isinstance(info.value, FMUError)  # callers that catch FMU errors still do
+
+
+def test_an_fmu_warning_is_logged_and_the_run_goes_on(stopper, core_fmus, caplog):
+    with caplog.at_level(logging.WARNING, logger="cosim"):
+        frame = simulate(system(stopper, core_fmus, warn_at=0.1))
+    assert len(frame) == 1001
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert warnings == ["component 's': Stopper: warn_at passed at t = 0.101 s"]
+
+
+def test_a_failure_in_initialization_frees_the_fmus_without_terminating_them(stopper, core_fmus):
+    with pytest.raises(FMUError) as info:
+        simulate(system(stopper, core_fmus, stop_at=-1.0))
+    assert "stop_at must be >= 0, got -1" in str(info.value)
+    assert "fmi2Terminate" not in str(info.value)
+
+
+def cosim(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=600)
+
+
+def test_cosim_run_keeps_the_results_of_a_run_an_fmu_ended_or_failed(stopper, core_fmus, tmp_path):
+    toml = tmp_path / "stopper.toml"
+    toml.write_text(f"""[experiment]
+stop_time = 1.0
+step_size = 0.001
+algorithm = "gauss-seidel"
+[components.s]
+fmu = "{stopper}"
+[components.tire]
+fmu = "{core_fmus['Tire']}"
+[[connections]]
+from = "s.y"
+to = "tire.road.z"
+""")
+    ended = cosim("run", toml, "-p", "s.stop_at=0.5", "-o", tmp_path / "ended.csv")
+    assert ended.returncode == 0, ended.stderr
+    assert "component 's' ended the simulation" in ended.stdout
+    assert len(pd.read_csv(tmp_path / "ended.csv")) == 501
+    failed = cosim("run", toml, "-p", "s.fail_at=0.2", "-o", tmp_path / "failed.csv")
+    assert failed.returncode == 2 and "Traceback" not in failed.stderr
+    assert len(failed.stderr.strip().splitlines()) == 1, failed.stderr
+    assert "component 's'" in failed.stderr and "results kept up to t = 0.2 s" in failed.stderr
+    assert len(pd.read_csv(tmp_path / "failed.csv")) == 201
+
+
+@pytest.mark.parametrize("value, message", [
+    ("nosuch", "parameter 'profile' = 'nosuch' is not one of flat, iso8608"),
+    ("measured", "parameter 'measured.file' is empty"),
+])
+def test_a_road_profile_the_fmu_refuses_is_its_own_log_line_and_exit_2(value, message):
+    res = cosim("run", ROOT / "systems" / "quarter_car.toml", "-p", f"road.profile={value}", "--stop-time", "0.1",
+                "-o", "/nonexistent/never-written.csv")
+    assert res.returncode == 2
+    assert message in res.stderr and "component 'road'" in res.stderr
+    assert "Traceback" not in res.stderr and "fmi2Terminate" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
