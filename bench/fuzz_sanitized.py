@@ -21,13 +21,17 @@ HERE = Path(__file__).resolve().parent
 REPORT = re.compile(r"ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer|SUMMARY: UndefinedBehaviorSanitizer")
 
 VEHICLE = """
-import sys
 from cosim.simulation.simulate import simulate
 from fmus.vehicles import bus
 from orchestrator.systems import vehicle_system
 system = vehicle_system(bus.vehicle(), name="bus-sanitized", road={{"iso.class": 2, "speed": 20.0}},
                         stop_time={stop})
 frame = simulate(system)
+print("rows", len(frame), "finite", bool(frame.notna().all().all()))
+"""
+QUARTER = """
+from cosim.simulation.simulate import simulate
+frame = simulate("systems/quarter_car.toml", stop_time={stop})
 print("rows", len(frame), "finite", bool(frame.notna().all().all()))
 """
 
@@ -69,6 +73,8 @@ def main(argv=None):
     p.add_argument("--models", nargs="*", default=None, help="models to fuzz (default: all)")
     p.add_argument("--examples", type=int, default=30, help="call sequences per FMU and interface")
     p.add_argument("--vehicle-seconds", type=float, default=2.0, help="simulated time of the bus (0: skip)")
+    p.add_argument("--system", choices=["vehicle", "quarter-car"], default="vehicle",
+                   help="the simulation run: the bus (full vehicle) or systems/quarter_car.toml")
     args = p.parse_args(argv)
     fmu_dir = Path(args.output) / "fmus"
     names = args.models or fmus.names()
@@ -88,7 +94,10 @@ def main(argv=None):
                 summary["failed"].append(f"{name}/{kind}: exit {proc.returncode}; "
                                          f"{(reports or proc.stderr.strip().splitlines()[-1:] or [''])[0]}")
     if args.vehicle_seconds > 0:
-        proc, reports = run([sys.executable, "-c", VEHICLE.format(stop=args.vehicle_seconds)], env, timeout=3600)
+        script = (VEHICLE if args.system == "vehicle" else QUARTER).format(stop=args.vehicle_seconds)
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=3600,
+                              cwd=HERE.parent)
+        reports = [line for line in (proc.stdout + proc.stderr).splitlines() if REPORT.search(line)]
         summary["vehicle"] = {"exit": proc.returncode, "reports": len(reports), "output": proc.stdout.strip()}
         summary["reports"] += len(reports)
         if proc.returncode != 0 or reports:
