@@ -1,6 +1,6 @@
 """Regression references of every component FMU in the FMI Cross-Check layout.
 
-    python bench/cross_check_reference.py          # rewrite tests/reference/cross-check/<Model>/
+    python bench/cross_check_reference.py [MODEL ...]   # rewrite tests/reference/cross-check/<Model>/ (default all)
 
 For each model, with its default parameters (so any tool can rerun it from these files alone):
 
@@ -166,7 +166,7 @@ def main() -> None:
     import fmus
     from cosim import export
 
-    for name in CASES:
+    for name in sys.argv[1:] or CASES:
         fmu = export(fmus.get(name), ROOT / "build" / "fmus").path
         out = write(name, fmu)
         print(f"wrote {out.relative_to(ROOT)}")
