@@ -16,6 +16,7 @@ from orchestrator import overrides as _overrides
 from orchestrator import run as _run
 from orchestrator import sweep_file
 from orchestrator.sweep import run_sweep
+from orchestrator.sweep_store import point_frame
 
 ROOT = Path(__file__).resolve().parents[1]
 LEV = ROOT / "systems" / "lev_quarter.toml"  # ISO 8608 class D random road (seeded) and the evaluation FMU
@@ -83,12 +84,11 @@ def sweeps(tmp_path_factory):
 def test_sweep_points_are_bit_identical_on_one_and_two_workers_and_in_process(sweeps):
     plan, out = sweeps
     for point in plan.points:
-        one = pd.read_parquet(out[1] / "points" / f"{point.id}.parquet")
-        two = pd.read_parquet(out[2] / "points" / f"{point.id}.parquet")
+        one, two = point_frame(out[1], point.id), point_frame(out[2], point.id)
         assert list(one.columns) == list(two.columns)
         assert np.array_equal(bits(one), bits(two)), point.id
         here = _run.run(LEV, overrides=_overrides.parse([f"{k}={v}" for k, v in point.overrides.items()]),
                         stop_time=STOP, record=list(one.columns[1:]), progress=False).frame
         assert np.array_equal(bits(here), bits(one)), point.id
-    first, last = (pd.read_parquet(out[1] / "points" / f"{p.id}.parquet") for p in (plan.points[0], plan.points[-1]))
+    first, last = (point_frame(out[1], p.id) for p in (plan.points[0], plan.points[-1]))
     assert not np.array_equal(bits(first), bits(last))
