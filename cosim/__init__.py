@@ -18,11 +18,12 @@ def __getattr__(name):
     raise AttributeError(f"module 'cosim' has no attribute '{name}'")
 
 
-def export(model, out_dir=None, *, force=False, fmi_version=2):
-    """Export a declared model as an FMI 2.0 or 3.0 FMU (see cosim.modeling.exporter.export)."""
+def export(model, out_dir=None, *, force=False, fmi_version=2, sanitize=None):
+    """Export a declared model as an FMI 2.0 or 3.0 FMU (see cosim.modeling.exporter.export);
+    ``sanitize=True`` builds it with AddressSanitizer and UndefinedBehaviorSanitizer."""
     from .modeling.exporter import export as _export
 
-    return _export(model, out_dir, force=force, fmi_version=fmi_version)
+    return _export(model, out_dir, force=force, fmi_version=fmi_version, sanitize=sanitize)
 
 
 def simulate(system, **options):

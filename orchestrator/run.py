@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from cosim.errors import SimulationStopped
 from cosim.simulation.simulate import simulate, write_results
 from cosim.systems import System, load_system, resolve
 
@@ -44,25 +45,36 @@ def prepare(system: System | str | Path, overrides=None) -> tuple[System, Path |
     return _overrides.apply(system, overrides or {}), source
 
 
-def run(system: System | str | Path, *, overrides=None, stop_time=None, step_size=None, algorithm=None,
-        record=None, output_interval=None, output=None, progress=True, label=None) -> RunResult:
+def run(system: System | str | Path, *, overrides=None, start_time=None, stop_time=None, step_size=None,
+        algorithm=None, record=None, output_interval=None, output=None, progress=True, label=None,
+        compile_missing=False) -> RunResult:
     """Simulate and, when ``output`` is given, write the results (.parquet or .csv) and
-    ``<output>.meta.json`` + ``<output>.system.toml`` beside it."""
+    ``<output>.meta.json`` + ``<output>.system.toml`` beside it.  ``compile_missing`` builds a
+    missing platform binary from an FMU's sources."""
     system, source = prepare(system, overrides)
     exp = system.experiment
     # the experiment is part of the system, so the written system reruns the same run
+    exp.start_time = exp.start_time if start_time is None else start_time
     exp.stop_time = exp.stop_time if stop_time is None else stop_time
     exp.step_size = exp.step_size if step_size is None else step_size
     exp.algorithm = exp.algorithm if algorithm is None else algorithm
     exp.output_interval = exp.output_interval if output_interval is None else output_interval
     t0 = time.perf_counter()
-    resolved = resolve(system)
+    resolved = resolve(system, compile_missing=compile_missing)
+    stopped = None
     with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress) as bar:
-        frame = simulate(resolved, record=record, progress=bar.fraction)
+        try:
+            frame = simulate(resolved, record=record, progress=bar.fraction)
+        except SimulationStopped as exc:  # an FMU failed: the rows before it are results all the same
+            stopped, frame = exc, exc.results
     meta = metadata.describe(system, resolved, source=source, overrides=overrides,
                              options={"record": record}, elapsed=time.perf_counter() - t0)
+    if stopped is not None or frame.attrs.get("ended_by"):
+        meta["stopped"] = str(stopped) if stopped is not None else frame.attrs["ended_by"]
     path = None
-    if output is not None:
+    if output is not None and len(frame):
         path = write_results(frame, output)
         metadata.write(path, meta, system)
+    if stopped is not None:
+        raise stopped
     return RunResult(frame, meta, path)

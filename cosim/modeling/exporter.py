@@ -41,6 +41,11 @@ FMI_HEADERS = {
 }
 FMI_VERSIONS = tuple(ADAPTERS)
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=default")
+# a checking build: memory errors and undefined behaviour reported at the faulting line.  The binary
+# needs the sanitizer runtime loaded first (LD_PRELOAD of libasan into the importing process).
+SANITIZE_CFLAGS = ("-std=c99", "-O1", "-g", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable",
+                   "-fvisibility=default", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
+                   "-fno-sanitize-recover=undefined")
 
 
 @dataclass(frozen=True)
@@ -113,6 +118,11 @@ def _documentation(lay: Layout, fmi_version: int = 2) -> str:
     )
 
 
+def sanitize_requested() -> bool:
+    """``COSIM_SANITIZE=1`` makes every export a sanitizer build."""
+    return os.environ.get("COSIM_SANITIZE", "") not in ("", "0")
+
+
 def _description(lay: Layout, fmi_version: int, guid: str, source_names: list[str]) -> str:
     from .model_description import model_description
     from .model_description3 import model_description3
@@ -136,9 +146,12 @@ def fmu_path(model_name: str, out_dir: str | os.PathLike, fmi_version: int = 2) 
 
 
 def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: bool = False,
-           fmi_version: int = 2) -> ExportResult:
+           fmi_version: int = 2, sanitize: bool | None = None) -> ExportResult:
     """Export ``model`` as an FMI ``fmi_version`` (2 or 3) FMU with Co-Simulation and Model
-    Exchange (see ``fmu_path`` for where); skip the build if it is up to date."""
+    Exchange (see ``fmu_path`` for where); skip the build if it is up to date.
+
+    ``sanitize`` (default: ``COSIM_SANITIZE``) compiles with AddressSanitizer and
+    UndefinedBehaviorSanitizer; such an FMU loads only into a process that preloads libasan."""
     from .layout import build
 
     if fmi_version not in FMI_VERSIONS:
@@ -155,8 +168,10 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
         source_names.insert(1, "model_fmi3.c")
         files["buildDescription.xml"] = build_description(model.name, source_names)
 
+    cflags = SANITIZE_CFLAGS if (sanitize_requested() if sanitize is None else sanitize) else CFLAGS
+
     digest = hashlib.sha256()
-    digest.update(f"cosim {__version__}\n{' '.join(CFLAGS)}\n".encode())
+    digest.update(f"cosim {__version__}\n{' '.join(cflags)}\n".encode())
     digest.update(_description(lay, fmi_version, "@GUID@", source_names).encode())
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + files[name].encode() + b"\0")
@@ -180,7 +195,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
         for name, text in files.items():
             (src / name).write_text(text)
         binary = tmp / f"{model.name}.so"
-        cmd = [cc, *CFLAGS, f"-I{src}", *(str(src / n) for n in source_names), "-o", str(binary), "-lm"]
+        cmd = [cc, *cflags, f"-I{src}", *(str(src / n) for n in source_names), "-o", str(binary), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise ExportError(f"{model.name}: the C compiler failed:\n{proc.stderr.strip()}\ncommand: {' '.join(cmd)}")
@@ -192,6 +207,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
             "spectral_radius_nominal_1_per_s": lay.spectral_radius_nominal,
             "event_indicators": [str(z) for z in lay.event_indicators],
             "at_rest_parameters": model.at_rest,
+            "compiler_flags": list(cflags),
         }
         partial = out / f".{model.name}.fmu.{os.getpid()}.part"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -213,13 +229,15 @@ SOURCE_RECORDS = ".by-source"  # beside the FMUs: one small JSON per source key
 
 
 def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.PathLike | None = None, *,
-                  force: bool = False, fmi_version: int = 2) -> ExportResult:
+                  force: bool = False, fmi_version: int = 2, sanitize: bool | None = None) -> ExportResult:
     """The FMU of the model ``load()`` returns, whose declaring sources have the key ``source``.
 
     When an FMU was exported from the same sources and is still the one recorded, ``load`` is
     not called; otherwise the model is declared and exported as ``export`` does."""
     out = Path(out_dir) if out_dir is not None else default_fmu_dir()
     suffix = "" if fmi_version == 2 else f".fmi{fmi_version}"  # FMI 2.0 records keep their names
+    if sanitize_requested() if sanitize is None else sanitize:
+        suffix += ".sanitized"  # the same sources build another binary
     record = out / SOURCE_RECORDS / f"{source[:40]}{suffix}.json"
     if not force:
         try:
@@ -229,7 +247,7 @@ def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.Path
                 return ExportResult(target, known["guid"], rebuilt=False)
         except (OSError, KeyError, ValueError, TypeError):
             pass
-    result = export(load(), out, force=force, fmi_version=fmi_version)
+    result = export(load(), out, force=force, fmi_version=fmi_version, sanitize=sanitize)
     record.parent.mkdir(parents=True, exist_ok=True)
     partial = record.with_suffix(f".{os.getpid()}.part")
     partial.write_text(json.dumps({"source": source, "fmu": str(result.path.relative_to(out)), "guid": result.guid,

@@ -3,10 +3,13 @@ FMU's last message, values by name, freeing in the states where the standard all
 
 from __future__ import annotations
 
+import logging
+
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
 
+_log = logging.getLogger("cosim.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 LOG_KEPT = 100  # messages kept per instance: enough to explain a failure, bounded for long runs
 
@@ -45,6 +48,16 @@ class FMUInstance:
         self.messages.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
                               (category or b"").decode("utf-8", "replace"),
                               (message or b"").decode("utf-8", "replace")))
+        if status == 1:  # a warning: the run goes on, the user hears of it
+            _log.warning("component '%s': %s", self.name, self.messages[-1][2])
+
+    def last_message(self) -> str:
+        """': <the FMU's last warning or error message>' ('' if it logged none), to end an error text."""
+        return self._last_message()
+
+    def ended_simulation(self) -> bool:
+        """After a step that returned fmi2Discard: did the FMU end the simulation?"""
+        return self._terminated()
 
     # ------------------------------------------------------------ values by name
 

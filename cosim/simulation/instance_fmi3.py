@@ -176,6 +176,11 @@ class FMI3Instance(FMUInstance):
             raise FMUError(f"component '{self.name}': fmi3DoStep from t = {t:.9g} s returned early at "
                            f"t = {last:.9g} s without being allowed to")
 
+    def _terminated(self) -> bool:
+        # in the compiled loop the fmi3_calls.c shim turns terminateSimulation (or an early
+        # return) into fmi2Discard; fmi3DoStep itself never discards here otherwise
+        return True
+
     def getFMUState(self):
         return self._call("getFMUState")
 

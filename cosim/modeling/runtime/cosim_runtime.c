@@ -26,6 +26,7 @@ typedef struct {
 } Snapshot;
 
 #define SNAPSHOT_MAGIC 0x43534d31u /* "CSM1" */
+#define RK4_MAX_SUBSTEPS 1e6
 
 /* ------------------------------------------------------------------ memory */
 
@@ -674,6 +675,7 @@ int cr_serialize(cosim_instance *m, const char *fn, void *state, char *buffer, s
     int header[SER_HEADER];
     char *p = buffer;
     if (!s || s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
+    if (!buffer) return cr_fail(m, "%s: serializedState is NULL", fn);
     if (size < cr_serialized_size())
         return cr_fail(m, "%s: buffer of %lu bytes is smaller than the %lu needed", fn, (unsigned long)size,
                        (unsigned long)cr_serialized_size());
@@ -702,10 +704,24 @@ int cr_serialize(cosim_instance *m, const char *fn, void *state, char *buffer, s
     return CR_OK;
 }
 
+static int valid_snapshot(const Snapshot *s) {
+    int k, one_state = s->state != 0 && (s->state & (s->state - 1)) == 0 && (s->state & ST_ANY_ALIVE) == s->state;
+    if (!one_state || !isfinite(s->time) || !isfinite(s->h_adaptive) || !isfinite(s->last_update)) return 0;
+    for (k = 0; k < INFO.n_real; k++) /* what the model computes is recomputed: only what it is given counts */
+        if (INFO.reals[k].kind != COSIM_CALCULATED && INFO.reals[k].kind != COSIM_OUTPUT &&
+            INFO.reals[k].kind != COSIM_DERIVATIVE && !isfinite(s->r[k]))
+            return 0;
+    for (k = 0; k < INFO.n_inputs; k++)
+        if (!isfinite(s->du[k])) return 0;
+    return 1;
+}
+
 int cr_deserialize(cosim_instance *m, const char *fn, const char *buffer, size_t size, void **state) {
     int header[SER_HEADER];
     const char *p = buffer;
     Snapshot *s;
+    if (!state || (!buffer && size > 0))
+        return cr_fail(m, "%s: NULL %s", fn, state ? "serializedState" : "FMUstate pointer");
     if (size != cr_serialized_size())
         return cr_fail(m, "%s: %lu bytes given, a state of %s has %lu", fn, (unsigned long)size, INFO.model_name,
                        (unsigned long)cr_serialized_size());
@@ -730,6 +746,11 @@ int cr_deserialize(cosim_instance *m, const char *fn, const char *buffer, size_t
     memcpy(s->i, p, sizeof(int) * INFO.n_int);
     p += sizeof(int) * INFO.n_int;
     memcpy(s->b, p, sizeof(int) * INFO.n_bool);
+    /* a damaged buffer must not become a state that reports NaN or an impossible FMI state */
+    if (!valid_snapshot(s)) {
+        snapshot_free(m, s);
+        return cr_fail(m, "%s: the data is not a serialized state of %s (damaged values)", fn, INFO.model_name);
+    }
     if (state && *state) {
         Snapshot *old = (Snapshot *)*state;
         if (old->magic == SNAPSHOT_MAGIC) snapshot_free(m, old);
@@ -749,6 +770,7 @@ static int build_seed(cosim_instance *m, const char *fn, const unsigned known[],
     for (k = 0; k < n_known; k++) {
         unsigned vr = known[k];
         if (cr_check_vr(m, fn, vr, INFO.n_real) != CR_OK) return CR_ERROR;
+        if (!isfinite(dv[k])) return cr_fail(m, "%s: seed of '%s' is not finite", fn, INFO.reals[vr].name);
         if (m->role[vr] == ROLE_STATE) seed[m->role_index[vr]] += dv[k];
         else if (m->role[vr] == ROLE_INPUT) seed[INFO.n_states + m->role_index[vr]] += dv[k];
         else return cr_fail(m, "%s: '%s' is not a state or an input", fn, INFO.reals[vr].name);
@@ -784,7 +806,12 @@ int cr_directional(cosim_instance *m, const char *fn, const unsigned unknown[], 
     status = build_seed(m, fn, known, n_known, dv_known, seed);
     if (status == CR_OK) {
         cosim_jacobian_product(&m->v, seed, out);
-        for (k = 0; k < n_unknown && status == CR_OK; k++) status = pick(m, fn, unknown[k], seed, out, &dv_unknown[k]);
+        for (k = 0; k < n_unknown && status == CR_OK; k++) {
+            status = pick(m, fn, unknown[k], seed, out, &dv_unknown[k]);
+            if (status == CR_OK && !isfinite(dv_unknown[k]))
+                status = cr_fail(m, "%s: the derivative of '%s' is not finite at t = %.17g s", fn,
+                                 INFO.reals[unknown[k]].name, m->v.time);
+        }
     }
     release(m, seed);
     release(m, out);
@@ -854,6 +881,9 @@ int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[]
         case ROLE_STATE: value[j] = m->v.r[INFO.derivative_vr[m->role_index[vr[j]]]]; break;
         default: status = cr_fail(m, "%s: '%s' is not an output or a derivative", fn, INFO.reals[vr[j]].name);
         }
+        if (status == CR_OK && !isfinite(value[j]))
+            status = cr_fail(m, "%s: the derivative of '%s' is not finite at t = %.17g s", fn, INFO.reals[vr[j]].name,
+                             m->v.time);
     }
     return status;
 }
@@ -863,6 +893,13 @@ int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
     if (!(h > 0) || !isfinite(h)) return cr_fail(m, "%s: communication step size must be positive, got %g", fn, h);
     if (fabs(t0 - m->v.time) > 1e-9 * fmax(1.0, fabs(t0)))
         return cr_fail(m, "%s: step starts at t = %.17g s but the FMU is at t = %.17g s", fn, t0, m->v.time);
+    if (m->stop_time_defined && t0 + h > m->stop_time + 1e-9 * fmax(1.0, fabs(m->stop_time)))
+        return cr_fail(m, "%s: the step to t = %.17g s goes past the stop time %.17g s set at setup", fn, t0 + h,
+                       m->stop_time);
+    /* the substep count is an int, and a step of more substeps than this does not end in useful time */
+    if (INFO.n_states > 0 && m->v.i[INFO.vr_solver_method] != 2 && h / m->h_sub > RK4_MAX_SUBSTEPS)
+        return cr_fail(m, "%s: a communication step of %g s needs %.3g RK4 substeps of %g s (at most %g); "
+                       "take shorter steps", INFO.model_name, h, ceil(h / m->h_sub), m->h_sub, RK4_MAX_SUBSTEPS);
     if (ensure_extension(m) != CR_OK) return CR_ERROR;
     for (k = 0; k < INFO.n_inputs; k++) m->u0[k] = m->v.r[INFO.input_vr[k]];
     /* d[n+1] = f(d[n], u[n], x[n], h): evaluated from the values at the start of the step */

@@ -121,6 +121,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         if (cr_check_vr(m, "fmi2GetReal", vr[k], INFO.n_real) != CR_OK) return fmi2Error;
         if (cr_prepare_real(m, vr[k]) != CR_OK) return fmi2Error;
         value[k] = m->v.r[vr[k]];
+        if (!isfinite(value[k]))
+            return (fmi2Status)cr_fail(m, "fmi2GetReal: '%s' is %s at t = %.17g s", INFO.reals[vr[k]].name,
+                                       isnan(value[k]) ? "NaN" : "infinite", m->v.time);
     }
     return fmi2OK;
 }
@@ -211,6 +214,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     GUARD("fmi2SerializedFMUstateSize", ST_ANY_ALIVE, -1);
     (void)FMUstate;
+    if (!size) return (fmi2Status)cr_fail(m, "fmi2SerializedFMUstateSize: size pointer is NULL");
     *size = cr_serialized_size();
     return fmi2OK;
 }
