@@ -1,4 +1,4 @@
-"""AntiRollBar: torsion bar between the left and right corners of one axle (DESIGN.md section 5).
+"""AntiRollBar: torsion bar between the left and right corners of one axle (docs/physics.md).
 
 k_phi = (pi G d^4 / (32 L_b)) (t MR / a)^2  is its roll stiffness [N m/rad of body
 roll]: bar torsion rate pi G d^4 / (32 L_b), lever arm a, motion ratio MR (bar end

@@ -1,7 +1,7 @@
 """Pieces every suspension corner declares the same way: the connectors, bump-stops, the anti-roll bar input.
 
 Kept in one place so that QuarterCar, SplitCarrier and LeafEquivalent stay
-interchangeable behind the connectors of DESIGN.md section 4."""
+interchangeable behind the connectors of docs/interfaces.md."""
 
 from collections import namedtuple
 
@@ -34,7 +34,7 @@ def anti_roll_bar_input(model):
 
 
 def connectors(model, static_wheel_load):
-    """Declare the corner interface of DESIGN.md section 4 (inputs mount.z, mount.v, tire.F,
+    """Declare the corner interface of docs/interfaces.md (inputs mount.z, mount.v, tire.F,
     arb.F; wheel states hub.z, hub.v as outputs) and return their symbols.
 
     ``static_wheel_load`` [N] is the start of tire.F, so the corner alone starts at rest."""

@@ -1,4 +1,4 @@
-"""Piecewise-linear damper map shared by every corner (DESIGN.md section 5, seed 001).
+"""Piecewise-linear damper map shared by every corner (docs/physics.md; seed 001, docs/studies/seed_001_bus.md).
 
 Force at the wheel, compression (bump) positive, as a function of the travel rate
 w = hub.v - mount.v:

@@ -2,7 +2,7 @@
 
 Each weighting is a cascade of analog sections H(s) = (b2 s^2 + b1 s + b0) / (s^2 + a1 s + a0)
 (first order: b2 = 0, and the denominator s + a0).  Parameters of the ISO chains: ISO 2631-1:1997
-Annex A / ISO 8041, as DESIGN.md section 5 lists them.
+Annex A / ISO 8041, as docs/physics.md lists them.
 
 Discretization, at the step h the FMU is stepped with (coefficients are sympy expressions of
 ``model.step``, so they follow the communication step in use):

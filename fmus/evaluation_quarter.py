@@ -1,4 +1,4 @@
-"""EvaluationQuarter: ride criteria of a quarter-car run (DESIGN.md section 5, seed 002 Table 2).
+"""EvaluationQuarter: ride criteria of a quarter-car run (docs/physics.md; the criteria of seed 002's quarter-car table).
 
 Inputs body.a, tire.F and travel come straight from QuarterBody, Tire and QuarterCar.
 Outputs, all over the time after the settling time: ISO 2631-1 W_k-weighted RMS, running RMS,

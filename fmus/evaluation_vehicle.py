@@ -1,4 +1,4 @@
-"""EvaluationVehicle: ride criteria of a full-vehicle run (DESIGN.md section 5, seed 001 and seed 002 Table 3).
+"""EvaluationVehicle: ride criteria of a full-vehicle run (docs/physics.md; seed 001's three points, seed 002's full-vehicle criteria).
 
 Accelerations at the driver seat (vertical, longitudinal, lateral), the middle and the rear of
 the body; pitch and roll angular accelerations; force and travel of the four corners.

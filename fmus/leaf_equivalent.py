@@ -1,5 +1,5 @@
 """LeafEquivalent: two-mass corner whose spring is the equivalent coil spring of a leaf suspension
-(seed 000; DESIGN.md sections 4 and 5).
+(seed 000; docs/interfaces.md, docs/physics.md).
 
 The leaf rate is measured (leaf.rate > 0, e.g. seed 001's 278 and 406 N/mm) or, with
 leaf.rate = 0, computed from the geometry over the clamped length
@@ -8,7 +8,7 @@ l = span - clamp_factor * clamp (the U-bolt clamp makes part of the leaf inactiv
   multi-leaf (leaf.type 2), n_full full-length + (n - n_full) graduated leaves of
   thickness t:   k = 4 E b t^3 (3 n_full + 2 (n - n_full)) / (3 l^3)
 (semi-elliptic spring loaded at its centre; both from cantilever beam theory, each
-half a cantilever of length l/2; the first is DESIGN.md's formula).  The wheel rate is
+half a cantilever of length l/2; the first is the formula of docs/physics.md).  The wheel rate is
 k_wheel = k MR^2 cos^2(angle) (MR = leaf travel / wheel travel, angle between the
 leaf's force line and the wheel travel), times an optional progressive factor
 interpolated linearly in a five-point table over wheel travel (factor 1 at design).

@@ -17,7 +17,7 @@ design position and 4 % across the bump-stop travel.  The same check here:
 * the equivalent coil rate makes the two wheel rates equal at the design position,
       k_spring = (k_wheel,leaf(0) - F_spring(0) delta_spring''(0)) / MR_spring^2
   with MR_spring = delta_spring'(0), the installed motion ratio (for a spring
-  inclined by theta to the travel it is MR cos theta).  DESIGN.md's formula
+  inclined by theta to the travel it is MR cos theta).  The textbook formula
   k_wheel = k MR^2 cos^2 is this without the preload term; ``formula_rate`` keeps it
   for comparison (on an inclined spring it is a few per cent off at design);
 * the error is k_wheel,spring(s) / k_wheel,leaf(s) - 1 over the travel range.

@@ -1,4 +1,4 @@
-"""QuarterBody: the sprung mass of one corner, moving vertically (DESIGN.md section 4).
+"""QuarterBody: the sprung mass of one corner, moving vertically (docs/interfaces.md).
 
 Default mass: the 400 kg sprung share of the default QuarterCar corner."""
 

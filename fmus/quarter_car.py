@@ -1,4 +1,4 @@
-"""QuarterCar: two-mass suspension corner (DESIGN.md sections 4 and 5).
+"""QuarterCar: two-mass suspension corner (docs/interfaces.md, docs/physics.md).
 
 The unsprung mass m_w rides on the tire force; spring c_bw, damper d_bw and
 bump-stops act between the wheel and the body mount.  mount.F is the total force

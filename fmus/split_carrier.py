@@ -1,4 +1,4 @@
-"""SplitCarrier: three-mass suspension corner with a split wheel carrier (seed 002, DESIGN.md 4-5).
+"""SplitCarrier: three-mass suspension corner with a split wheel carrier (seed 002; docs/physics.md).
 
     body mount --[c_bw, damper, stops]-- carrier m_a --[c_aw = k c_t, d_aw, joint stops]-- wheel m_w -- tire.F
 

@@ -2,7 +2,7 @@
 
 A system starts at rest only if the corners' sprung-mass parameters carry the body
 (force and pitch/roll moment balance about the centre of gravity) and each tire's
-F_static carries its corner (sprung share + unsprung masses) (DESIGN.md section 4).
+F_static carries its corner (sprung share + unsprung masses) (docs/interfaces.md).
 The body has its CG on the centre line, so left and right corners of an axle carry
 equal shares; front and rear shares follow from the lever arms a and b."""
 

@@ -1,4 +1,4 @@
-"""Tire: vertical point contact with lift-off (DESIGN.md section 5).
+"""Tire: vertical point contact with lift-off (docs/physics.md).
 
 F = max(0, F_static + c_t (road.z - hub.z) + d_t (road.dz - hub.v))
 

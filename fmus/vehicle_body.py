@@ -1,4 +1,4 @@
-"""VehicleBody: rigid sprung mass in heave, pitch and roll on four mounts (DESIGN.md section 4).
+"""VehicleBody: rigid sprung mass in heave, pitch and roll on four mounts (docs/interfaces.md).
 
 ISO 8855 axes (x forward, y left, z up) through the centre of gravity; small angles:
 a point (x, y) of the body moves z = heave.z - x pitch.angle + y roll.angle (pitch

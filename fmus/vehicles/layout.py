@@ -1,4 +1,4 @@
-"""Standard wirings of the components (DESIGN.md section 4): a quarter car and a full vehicle.
+"""Standard wirings of the components (docs/interfaces.md): a quarter car and a full vehicle.
 
 Component names: quarter car `body`, `car`, `tire` (as orchestrator/studies/quarter_car.py);
 full vehicle `body` (VehicleBody), corners `FL`, `FR`, `RL`, `RR`, tires `FL_tire` ...,
