@@ -7,10 +7,10 @@ Van (seed 000): the front wheel rate and the rear parabolic leaf's centre thickn
 solved (brentq) so that the damped body-mode frequency of each axle's linear two-mass
 corner is 1.56 / 1.95 Hz; with the body's dynamic index 1 (I_yy = m a b) the front
 and rear ends of the full vehicle are exactly those two corners.
-Bus (seed 001): with the seed's leaf rates (278 / 406 N/mm) and the assumed geometry,
-unsprung masses and anti-roll bars, the sprung mass, I_xx, I_yy and the two tire rates
-are fitted (least squares) to the seed's roll, bounce, pitch and wheel-hop frequencies
-in the 7-DOF model."""
+Bus (seed 001): with the seed's leaf rates (278 / 406 N/mm) and the assumed, physically
+plausible body, tires and bar geometry, the unsprung masses and the bar diameter are fitted
+(least squares) to the seed's roll and in-phase wheel-hop frequencies in the 7-DOF model;
+bounce and pitch are what that bus gives (printed beside the seed's)."""
 
 from __future__ import annotations
 
@@ -52,38 +52,47 @@ def tune_van():
     print(f"van: rear wheel rate {k_rear:.1f} N/m -> REAR_LEAF_THICKNESS = {t0:.7f}")
 
 
-def bus_frequencies(x):
-    m, I_xx, I_yy, kt_f, kt_r = x
-    p = bus.ASSUMED
+def bus_frequencies(fitted):
+    """Undamped frequencies [Hz] and mode names of the bus's 7-DOF model with ``fitted`` values."""
+    p, f = bus.ASSUMED, dict(bus.FITTED, **fitted)
     corners = {c: Corner(bus.SEED["leaf_front"] if c[0] == "F" else bus.SEED["leaf_rear"], 0.0,
-                         p["m_w_front"] if c[0] == "F" else p["m_w_rear"], kt_f if c[0] == "F" else kt_r)
+                         f["m_w_front"] if c[0] == "F" else f["m_w_rear"],
+                         bus.tire_rate("front" if c[0] == "F" else "rear"))
                for c in ("FL", "FR", "RL", "RR")}
-    M, _, K = full_vehicle(m, I_xx, I_yy, p["a"], p["b"], p["track_front"], p["track_rear"], corners,
-                           bus.arb_rate("front"), bus.arb_rate("rear"))
-    f, shapes = natural_frequencies(M, K)
-    return f, mode_names(M, shapes)
+    M, _, K = full_vehicle(p["m"], p["m"] * p["r_roll"] ** 2, p["m"] * p["r_pitch"] ** 2, p["a"], p["b"],
+                           p["track_front"], p["track_rear"], corners,
+                           bus.arb_rate("front", fitted), bus.arb_rate("rear", fitted))
+    freq, shapes = natural_frequencies(M, K)
+    return freq, mode_names(M, shapes)
 
 
-def bus_modes(x):
-    f, names = bus_frequencies(x)
+def bus_modes(fitted):
+    """The first mode of each kind: roll, heave, pitch, front hop, rear hop [Hz]."""
+    f, names = bus_frequencies(fitted)
     first = {}
     for fi, name in zip(f, names):
         first.setdefault({"FL": "front hop", "FR": "front hop", "RL": "rear hop", "RR": "rear hop"}.get(name, name), fi)
     return first
 
 
+NAMES = ("m_w_front", "m_w_rear", "arb_d")
+
+
 def tune_bus():
-    target = bus.SEED["modes"]
+    """Unsprung masses and bar diameter to the seed's roll and in-phase wheel-hop frequencies; the
+    rest of the bus is assumed (fmus/vehicles/bus.py), so bounce and pitch follow from it."""
+    target = {k: bus.SEED["modes"][k] for k in bus.FITTED_MODES}
 
     def residual(x):
-        got = bus_modes(x)
+        got = bus_modes(dict(zip(NAMES, x)))
         return [(got.get(k, 0.0) - v) / v for k, v in target.items()]
 
-    fit = least_squares(residual, [5000, 8000, 30000, 1.5e6, 1.5e6],
-                        bounds=([500, 50, 500, 1e5, 1e5], [5e4, 1e5, 1e6, 1e7, 1e7]), x_scale="jac")
-    names = ("m", "I_xx", "I_yy", "tire_front", "tire_rear")
-    print("bus:", ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, fit.x)))
-    print("bus: all frequencies", np.round(bus_frequencies(fit.x)[0], 3), bus_frequencies(fit.x)[1])
+    fit = least_squares(residual, [250.0, 600.0, 0.045], bounds=([50.0, 100.0, 0.01], [2000.0, 3000.0, 0.1]))
+    fitted = dict(zip(NAMES, fit.x))
+    print("bus: FITTED =", "{" + ", ".join(f'"{n}": {v:.6g}' for n, v in fitted.items()) + "}")
+    f, names = bus_frequencies(fitted)
+    print("bus: all frequencies", np.round(f, 3), names)
+    print("bus: seed vs model", {k: (v, round(bus_modes(fitted)[k], 3)) for k, v in bus.SEED["modes"].items()})
 
 
 if __name__ == "__main__":

@@ -193,10 +193,11 @@ def test_van_body_frequencies_from_a_roll_off_drop_are_the_seed_000_values():
 
 def test_bus_modal_frequencies_match_seed_001_within_the_7dof_model(paths):
     """Undamped modes (seed 001's real eigenvalue analysis: dampers and tire damping off) of the
-    exported bus: every frequency equals the numpy 7-DOF matrices within 0.1 %, and roll, bounce,
-    pitch, rear and front in-phase wheel hop equal seed 001's 2.37, 2.85, 4.99, 9.77, 11.44 Hz
-    within 0.5 %.  The anti-phase wheel hops (9.90, 11.53 Hz) have no counterpart in the seed's
-    solid-axle model."""
+    exported bus: every frequency equals the numpy 7-DOF matrices within 0.1 %; roll and the rear
+    and front in-phase wheel hop equal seed 001's 2.37, 9.77, 11.44 Hz within 0.5 % (fitted), while
+    bounce and pitch are those of a bus of plausible mass on the seed's leaf rates, below the
+    seed's 2.85 and 4.99 Hz (1.73 and 1.63 Hz; fmus/vehicles/bus.py says why).  The anti-phase
+    wheel hops (10.99, 13.75 Hz) have no counterpart in the seed's solid-axle model."""
     v = bus.vehicle()
     off = {k: 0.0 for k in v.parameters if ".damper." in k and ".d_" in k}
     off.update({f"{c}.d_bw": 0.0 for c in layout.CORNERS})
@@ -215,8 +216,13 @@ def test_bus_modal_frequencies_match_seed_001_within_the_7dof_model(paths):
     first = {}
     for f, name in zip(f_matrix, names):
         first.setdefault({"FL": "front hop", "FR": "front hop", "RL": "rear hop", "RR": "rear hop"}.get(name, name), f)
-    for mode, seed in bus.SEED["modes"].items():
-        assert first[mode] == pytest.approx(seed, rel=5e-3), mode
+    for mode in bus.FITTED_MODES:
+        assert first[mode] == pytest.approx(bus.SEED["modes"][mode], rel=5e-3), mode
+    # bounce: the sprung mass on the series spring-tire rates of its corners (a rigid-body estimate)
+    k = sum(p[f"{c}.leaf.rate"] * p[f"{c}_tire.c_t"] / (p[f"{c}.leaf.rate"] + p[f"{c}_tire.c_t"])
+            for c in layout.CORNERS)
+    assert first["heave"] == pytest.approx(np.sqrt(k / p["body.m"]) / (2 * np.pi), rel=0.05)
+    assert first["heave"] < bus.SEED["modes"]["heave"] and first["pitch"] < bus.SEED["modes"]["pitch"]
 
 
 # ----------------------------------------------------------------- leaf springs

@@ -1,80 +1,131 @@
-"""The city bus of seed 001: parabolic leaf springs, bilinear dampers, anti-roll bars.
+"""The city bus of seed 001 (docs/studies/seed_001_bus.md): parabolic leaf springs, bilinear
+dampers, anti-roll bars, on a 12 m two-axle, rear-engined city-bus body.
 
-From seed 001: leaf rates 278 N/mm front and 406 N/mm rear (measured, per spring),
-rebound damping stronger than compression, the damping "reduction factors" 0.12 /
-0.16 (front rebound / compression) and 0.25 / 0.41 (rear), read here as the ratio
-of the high-speed to the low-speed slope of a bilinear damper (the seed's damper
-tables are not in the text we have); anti-roll bars on both axles; modal
-frequencies roll 2.37, bounce 2.85, pitch 4.99, wheel hop 9.77 (rear) / 11.44 (front) Hz.
-ASSUMED: the geometry, unsprung masses, damper low-speed slopes and knees, bar
-dimensions, evaluation points.  FITTED (bench/tune_vehicles.py): sprung mass,
-I_xx, I_yy and the tire rates, to the seed's five frequencies in the 7-DOF model.
+From seed 001: leaf rates 278 N/mm front and 406 N/mm rear (measured, per spring, on a
+solid axle: wheel rate = leaf rate); rebound damping stronger than compression; the
+damping "reduction factors" 0.12 / 0.16 (front rebound / compression) and 0.25 / 0.41
+(rear), read here as the ratio of the high-speed to the low-speed slope of a bilinear
+damper (the seed's damper tables are not in its text); anti-roll bars on both axles;
+modal frequencies roll 2.37, bounce 2.85, pitch 4.99, wheel hop 9.77 (rear) / 11.44 (front) Hz.
+Seed 001's table of bus dimensions and weights is not in its text either.
 
-What a 7-DOF model cannot match: seed 001 has solid axles, so one wheel-hop mode per
-axle; here the wheels of an axle are independent and each axle has an in-phase hop
-(fitted) and an anti-phase hop (raised by the anti-roll bar: 9.90 and 11.53 Hz,
-1.3 % and 0.8 % above the seed's).  The fitted sprung mass (3.4 t) is far below a
-real city bus's: with the seed's leaf rates at the wheels it is what a 2.85 Hz
-bounce needs; seed 001's FE model has other stiffness paths we cannot see."""
+ASSUMED, each in a published range (the numbers in ASSUMED below):
+
+* mass: sprung mass 9.5 t, unsprung 0.5 t front and 1.3 t rear axle, so 11.3 t in all:
+  an unladen 12 m two-axle city bus with driver (such buses weigh about 11-12 t empty;
+  the gross mass of a two-axle motor vehicle is limited to 18 t and a driven axle to
+  11.5 t in the EU, Council Directive 96/53/EC, Annex I).  36 % of the weight on the
+  front axle (rear engine): a = 3.7 m, b = 2.2 m on a 5.9 m wheelbase.
+* tires: 275/70 R22.5, single at the front, twin at the rear, 1.0 MN/m radial rate per
+  tire, the order of the vertical stiffness of 22.5 in. truck and bus radial tires in
+  Cebon, *Handbook of Vehicle-Road Interaction* (Swets & Zeitlinger, 1999).  Static
+  load 20 kN per front tire and 18 kN per rear tire, below the 30.9 kN (3150 kg, load
+  index 148) and 28.4 kN (2900 kg twin, load index 145) of the ETRTO load-index table;
+  static deflection 20 / 18 mm, 31 mm at the rated load.
+* springs: the seed's leaf rates carry 1.77 t (front) and 2.98 t (rear) per corner:
+  static deflections 62 and 72 mm, body frequencies at each axle (on the tires) of
+  1.76 and 1.69 Hz, inside the 1.5-4 Hz body bounce range Cebon (1999) gives for heavy
+  vehicles and above the 1-1.5 Hz of passenger cars (Gillespie, *Fundamentals of
+  Vehicle Dynamics*, SAE 1992, ch. 5).
+* inertia: radii of gyration 1.0 m in roll and 3.0 m in pitch (I = m r^2; a 12 m
+  body with its mass spread along it; pitch dynamic index r_y^2 / (a b) = 1.1).
+* dampers: low-speed slopes at the wheel 25 % (mean of rebound and compression) of the
+  critical damping 2 sqrt(k m_b) of each corner, rebound twice compression, knee 0.1 m/s.
+* bar geometry (1.0 / 0.9 m active length, 0.30 m levers, motion ratio 0.6), travel
+  stops -60 / +80 mm, evaluation points (driver 1.0 m ahead of the front axle, middle
+  of the body, rear passenger 2.3 m behind the rear axle).
+
+FITTED by `python bench/tune_vehicles.py` (FITTED below): the unsprung masses to the
+seed's in-phase wheel-hop frequencies (9.77 / 11.44 Hz) and the anti-roll bar diameter
+(the same front and rear) to its roll frequency (2.37 Hz): 249 kg and 642 kg per
+corner (0.50 t front axle, 1.28 t driven rear axle with twin wheels), 55 mm bars.
+
+What this layout cannot match: with the seed's leaf rates and a bus's mass the bounce
+and pitch modes are 1.73 and 1.63 Hz, not 2.85 and 4.99 Hz (a 2.85 Hz bounce on these
+springs needs a 3.4 t body, a third of a real bus's); seed 001's FE model has stiffness
+paths (chassis, bushings, links) the 7-DOF model has not.  The seed has solid axles,
+one hop mode per axle; here the wheels of an axle are independent, so each axle has an
+in-phase hop (fitted) and an anti-phase hop raised by the bar (10.99 Hz rear, 13.75 Hz
+front).  The study report (`cosim study bus`) shows the seed's and these modes side by side."""
 
 from __future__ import annotations
 
 import math
 
 from .. import damper
-from ..static_loads import static_parameters
-from .layout import Vehicle, full_vehicle
+from ..static_loads import corner_loads, static_parameters
+from .layout import CORNERS, Vehicle, full_vehicle
 
 SEED = {"leaf_front": 278e3, "leaf_rear": 406e3,
         "modes": {"roll": 2.37, "heave": 2.85, "pitch": 4.99, "rear hop": 9.77, "front hop": 11.44},
         "reduction": {"front": (0.12, 0.16), "rear": (0.25, 0.41)}}
+FITTED_MODES = ("roll", "rear hop", "front hop")  # the seed's modes this layout reaches
 
 ASSUMED = {
-    "a": 3.4, "b": 2.5,  # CG to front / rear axle [m]: 5.9 m wheelbase, rear engine
-    "track_front": 2.05, "track_rear": 1.85,
-    "m_w_front": 350.0, "m_w_rear": 550.0,  # half axle + wheel(s) per corner [kg]
-    "d_t": 200.0,
-    # damper low-speed slopes at the wheel [N s/m] (rebound, compression) and knee [m/s]
-    "damper_front": (7000.0, 3500.0, 0.1), "damper_rear": (10000.0, 5000.0, 0.1),
-    # anti-roll bars: diameter, active length, lever arm, motion ratio [m, m, m, 1]; steel
-    "arb_front": (0.040, 1.0, 0.35, 0.5), "arb_rear": (0.045, 0.9, 0.35, 0.5), "G": 79.3e9,
+    "m": 9500.0,  # sprung mass [kg], unladen with driver
+    "a": 3.7, "b": 2.2,  # CG to front / rear axle [m]: 5.9 m wheelbase, rear engine
+    "track_front": 2.10, "track_rear": 1.85,  # [m] rear: between the centres of the twin wheels
+    "r_roll": 1.0, "r_pitch": 3.0,  # radii of gyration [m]
+    "tire_rate": 1.0e6, "tires_front": 1, "tires_rear": 2,  # [N/m] per tire; tires per wheel position
+    "d_t": 200.0,  # [N s/m] per corner
+    "damping_ratio": 0.25, "rebound_over_compression": 2.0, "knee": 0.1,  # [1, 1, m/s]
+    # anti-roll bars: active length, lever arm, motion ratio [m, m, 1]; steel
+    "arb_front": (1.0, 0.30, 0.6), "arb_rear": (0.9, 0.30, 0.6), "G": 79.3e9,
+    "stops": (-0.06, 0.08),  # [m] rebound, bump
+    "points": {"driver": (4.7, 0.6), "middle": (0.4, 0.0), "rear": (-4.5, 0.0)},  # (x, y) [m] from the CG
 }
 
 # FITTED by `python bench/tune_vehicles.py`
-FITTED = {"m": 3394.05, "I_xx": 5774.35, "I_yy": 8927.36, "tire_front": 1.46728e6, "tire_rear": 1.55237e6}
+FITTED = {"m_w_front": 248.936, "m_w_rear": 642.373, "arb_d": 0.0546677}
 
 
-def arb_rate(axle: str) -> float:
+def tire_rate(axle: str) -> float:
+    """Radial rate of a wheel position [N/m]: tires per position times the rate of one."""
+    return ASSUMED["tire_rate"] * ASSUMED[f"tires_{axle}"]
+
+
+def arb_rate(axle: str, fitted=None) -> float:
     """The bar's rate on the left-right travel difference, k_phi / t^2 [N/m]."""
-    d, L_b, lever, ratio = ASSUMED[f"arb_{axle}"]
+    d = dict(FITTED, **(fitted or {}))["arb_d"]
+    L_b, lever, ratio = ASSUMED[f"arb_{axle}"]
     track = ASSUMED[f"track_{axle}"]
     k_phi = math.pi * ASSUMED["G"] * d**4 / (32 * L_b) * (track * ratio / lever) ** 2
     return k_phi / track**2
 
 
+def damper_slopes(axle: str) -> tuple[float, float]:
+    """Low-speed (rebound, compression) slopes at the wheel [N s/m] from the assumed damping ratio."""
+    p = ASSUMED
+    m_b = corner_loads(p["m"], p["a"], p["b"])["FL" if axle == "front" else "RL"]
+    mean = p["damping_ratio"] * 2 * math.sqrt(SEED[f"leaf_{axle}"] * m_b)
+    compression = 2 * mean / (1 + p["rebound_over_compression"])
+    return p["rebound_over_compression"] * compression, compression
+
+
 def parameters(fitted=None) -> dict:
     f = dict(FITTED, **(fitted or {}))
     p = ASSUMED
-    unsprung = {c: p["m_w_front"] if c[0] == "F" else p["m_w_rear"] for c in ("FL", "FR", "RL", "RR")}
-    out = static_parameters(f["m"], p["a"], p["b"], unsprung)
-    out.update({"body.I_xx": f["I_xx"], "body.I_yy": f["I_yy"], "body.track.front": p["track_front"],
-                "body.track.rear": p["track_rear"], "body.driver.x": 4.6, "body.driver.y": 0.6,
-                "body.middle.x": 0.5, "body.middle.y": 0.0, "body.rear.x": -4.5, "body.rear.y": 0.0})
-    for c in ("FL", "FR", "RL", "RR"):
+    unsprung = {c: f["m_w_front"] if c[0] == "F" else f["m_w_rear"] for c in CORNERS}
+    out = static_parameters(p["m"], p["a"], p["b"], unsprung)
+    out.update({"body.I_xx": p["m"] * p["r_roll"] ** 2, "body.I_yy": p["m"] * p["r_pitch"] ** 2,
+                "body.track.front": p["track_front"], "body.track.rear": p["track_rear"]})
+    for point, (x, y) in p["points"].items():
+        out.update({f"body.{point}.x": x, f"body.{point}.y": y})
+    for c in CORNERS:
         axle = "front" if c[0] == "F" else "rear"
         out[f"{c}.m_w"] = unsprung[c]
         out[f"{c}.leaf.rate"] = SEED[f"leaf_{axle}"]
         out[f"{c}.leaf.motion_ratio"] = 1.0
-        out[f"{c}.stop.rebound"], out[f"{c}.stop.bump"] = -0.06, 0.08  # assumed
-        rebound, compression, knee = p[f"damper_{axle}"]
+        out[f"{c}.stop.rebound"], out[f"{c}.stop.bump"] = p["stops"]
+        rebound, compression = damper_slopes(axle)
         r_factor, c_factor = SEED["reduction"][axle]
-        out.update({f"{c}.{k}": v for k, v in damper.bilinear(rebound, r_factor * rebound, knee, compression,
-                                                             c_factor * compression, knee).items()})
-        out[f"{c}_tire.c_t"] = f[f"tire_{axle}"]
+        out.update({f"{c}.{k}": v for k, v in damper.bilinear(rebound, r_factor * rebound, p["knee"], compression,
+                                                             c_factor * compression, p["knee"]).items()})
+        out[f"{c}_tire.c_t"] = tire_rate(axle)
         out[f"{c}_tire.d_t"] = p["d_t"]
     for axle in ("front", "rear"):
-        d, L_b, lever, ratio = p[f"arb_{axle}"]
-        out.update({f"{axle}_arb.d": d, f"{axle}_arb.L_b": L_b, f"{axle}_arb.a": lever,
+        L_b, lever, ratio = p[f"arb_{axle}"]
+        out.update({f"{axle}_arb.d": f["arb_d"], f"{axle}_arb.L_b": L_b, f"{axle}_arb.a": lever,
                     f"{axle}_arb.motion_ratio": ratio, f"{axle}_arb.G": p["G"], f"{axle}_arb.track": p[f"track_{axle}"]})
     return out
 
