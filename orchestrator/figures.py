@@ -1,7 +1,11 @@
-"""The plots: time series, PSD of accelerations, criteria against a swept parameter, variant bars."""
+"""The plots of the reports: time series by unit, spectra (PSD, |H(f)|), criteria against a swept
+parameter, variant bars.  Every axis says its quantity and unit; every spectrum also writes the
+data it draws as CSV beside the PNG (``psd.png`` -> ``psd.csv``), so a reader can check a
+number and a test can check the frame that is plotted."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -9,9 +13,31 @@ import matplotlib
 matplotlib.use("Agg")  # files only: runs on a server or a Dask worker without a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
 MAX_SIGNALS = 6  # more lines than this on one axis is a texture, not a plot
+F_BAND = (0.5, 30.0)  # [Hz] ride band of the spectra: body modes to above wheel hop
+AVERAGES = 8  # Welch averages aimed at (50 % overlap): about 25 % scatter of a PSD estimate, not 100 %
+MIN_SEGMENT = 2.0  # [s] longest segment the band needs: 0.5 Hz resolution reaches F_BAND[0]
+MAX_SEGMENT = 16.0  # [s] finer resolution than 1/16 Hz only costs averages
+MARK_STYLE = {"body": ("tab:blue", ":"), "wheel hop": ("tab:red", ":"), "wheelbase notch": ("0.45", "-.")}
+PRETTY = {"m/s2": "m/s²", "rad/s2": "rad/s²", "kg.m2": "kg·m²", "N.s/m": "N·s/m", "m/s2.s^0.25": "m/s^1.75",
+          "rad/s2.s^0.25": "rad/s^1.75", "1": "-", "": "-"}
+
+
+def pretty(unit: str | None) -> str:
+    unit = unit or ""
+    return PRETTY.get(unit, unit.replace(".", "·"))
+
+
+def axis_label(name: str, unit: str | None) -> str:
+    return f"{name} [{pretty(unit)}]"
+
+
+def psd_unit(unit: str | None) -> str:
+    u = pretty(unit)
+    return "1/Hz" if u == "-" else f"({u})²/Hz"
 
 
 def accelerations(columns) -> list[str]:
@@ -28,8 +54,14 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def time_series(frames: dict, columns, path, title="", t_range=None) -> Path:
+def _legend(ax, n):
+    if n > 1:
+        ax.legend(fontsize=7, loc="upper right")
+
+
+def time_series(frames: dict, columns, path, title="", t_range=None, units=None) -> Path:
     """One panel per signal, one line per run (label -> DataFrame)."""
+    units = units or {}
     columns = list(columns)[:MAX_SIGNALS]
     fig, axes = plt.subplots(len(columns), 1, figsize=(9, 1.9 * len(columns) + 0.6), sharex=True, squeeze=False)
     for ax, col in zip(axes[:, 0], columns):
@@ -38,41 +70,207 @@ def time_series(frames: dict, columns, path, title="", t_range=None) -> Path:
                 t = df["time"].to_numpy()
                 keep = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
                 ax.plot(t[keep], df[col].to_numpy()[keep], lw=0.8, label=label)
-        ax.set_ylabel(col, fontsize=8)
+        ax.set_ylabel(axis_label(col, units.get(col)), fontsize=8)
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
-    if len(frames) > 1:
-        axes[0, 0].legend(fontsize=8, loc="upper right")
+    _legend(axes[0, 0], len(frames))
     axes[-1, 0].set_xlabel("time [s]")
     return _save(fig, path)
 
 
-def psd(frames: dict, columns, path, title="", f_max=25.0, t_start=0.0) -> Path:
-    """Welch PSD (4 s segments: 0.25 Hz resolution, enough for body and wheel-hop peaks)."""
-    columns = list(columns)[:MAX_SIGNALS]
-    fig, axes = plt.subplots(len(columns), 1, figsize=(9, 2.2 * len(columns) + 0.6), sharex=True, squeeze=False)
-    for ax, col in zip(axes[:, 0], columns):
-        for label, df in frames.items():
+def by_unit(columns, units) -> dict:
+    """unit -> the columns that have it, in the order given."""
+    groups = {}
+    for c in columns:
+        groups.setdefault(units.get(c, "") or "", []).append(c)
+    return groups
+
+
+def signals_by_unit(frame: pd.DataFrame, columns, units: dict, path, title="") -> Path:
+    """Every signal, one axis per unit (more than MAX_SIGNALS of one unit: several axes)."""
+    panels = []
+    for unit, cols in by_unit(columns, units).items():
+        for i in range(0, len(cols), MAX_SIGNALS):
+            panels.append((unit, cols[i:i + MAX_SIGNALS]))
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.1 * len(panels) + 0.6), sharex=True, squeeze=False)
+    t = frame["time"].to_numpy()
+    for ax, (unit, cols) in zip(axes[:, 0], panels):
+        for c in cols:
+            ax.plot(t, frame[c].to_numpy(), lw=0.8, label=c)
+        ax.set_ylabel(f"[{pretty(unit)}]", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
+# ------------------------------------------------------------------ spectra
+
+def segments(n: int, fs: float) -> tuple[int, int]:
+    """Welch segment length and the number of averages (50 % overlap) for a record of n samples:
+    AVERAGES averages where the record allows it, a segment never shorter than MIN_SEGMENT (the
+    band's 0.5 Hz needs it; a short record then gets fewer averages) nor longer than MAX_SEGMENT."""
+    seconds = n / fs
+    length = min(max(2 * seconds / (AVERAGES + 1), MIN_SEGMENT), MAX_SEGMENT, seconds)
+    nperseg = int(round(length * fs))
+    averages = max(1, int((n - nperseg) // (nperseg // 2)) + 1)
+    return nperseg, averages
+
+
+def _record(df, col, t_start):
+    t = df["time"].to_numpy()
+    keep = t >= t_start - 1e-12
+    fs = 1.0 / float(np.median(np.diff(t)))
+    return df[col].to_numpy()[keep], fs
+
+
+def psd_frame(frames: dict, columns, t_start=0.0) -> tuple[pd.DataFrame, str]:
+    """Welch PSD (Hann window, 50 % overlap, mean removed) of each column of each run from t_start;
+    long format run, signal, frequency_Hz, psd; and a sentence saying how it was estimated."""
+    rows, how = [], set()
+    for label, df in frames.items():
+        for col in columns:
             if col not in df:
                 continue
-            t = df["time"].to_numpy()
-            keep = t >= t_start
-            fs = 1.0 / np.median(np.diff(t))
-            x = df[col].to_numpy()[keep]
-            f, p = welch(x - x.mean(), fs=fs, nperseg=min(len(x), int(4 * fs)))
-            ax.semilogy(f, p, lw=0.9, label=label)
-        ax.set_xlim(0, f_max)
-        ax.set_ylabel(f"{col}\nPSD [(unit)²/Hz]", fontsize=8)
+            x, fs = _record(df, col, t_start)
+            nperseg, averages = segments(len(x), fs)
+            f, p = welch(x - x.mean(), fs=fs, nperseg=nperseg, noverlap=nperseg // 2)
+            rows.append(pd.DataFrame({"run": label, "signal": col, "frequency_Hz": f, "psd": p}))
+            how.add((nperseg / fs, averages, len(x) / fs))
+    return (pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=["run", "signal", "frequency_Hz",
+                                                                                   "psd"])), _psd_how(how)
+
+
+def response_frame(frames: dict, columns, input_column: str, band=F_BAND, pad=4) -> tuple[pd.DataFrame, str]:
+    """|H(f)| = |Y(f) / X(f)| of each column against ``input_column``: the ratio of the Fourier
+    transforms of the whole record, each about its value at the start (a swept-sine test starts at
+    rest; its excitation is transient, so no averaging over segments and no settling cut), zero-padded
+    ``pad`` times; inside ``band``.  Long format as psd_frame, and the sentence for the caption."""
+    rows, how = [], set()
+    for label, df in frames.items():
+        if input_column not in df:
+            continue
+        x, fs = _record(df, input_column, 0.0)
+        n = pad * len(x)
+        f = np.fft.rfftfreq(n, 1.0 / fs)
+        X = np.fft.rfft(x - x[0], n)
+        half = 0.5 * (f[1] - f[0])  # the bin nearest each band edge belongs to the band
+        keep = (f >= band[0] - half) & (f <= band[1] + half) & (np.abs(X) > 1e-6 * np.abs(X).max())
+        for col in columns:
+            if col not in df or col == input_column:
+                continue
+            y, _ = _record(df, col, 0.0)
+            Y = np.fft.rfft(y - y[0], n)
+            rows.append(pd.DataFrame({"run": label, "signal": col, "frequency_Hz": f[keep],
+                                      "gain": np.abs(Y[keep] / X[keep])}))
+        how.add(len(x) / fs)
+    text = "; ".join(f"ratio of the Fourier transforms of the whole {dur:.4g} s record (resolution {1 / dur:.3g} Hz, "
+                     f"zero-padded {pad}x)" for dur in sorted(how))
+    return (pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=["run", "signal", "frequency_Hz",
+                                                                                   "gain"])), text
+
+
+def _marks(ax, marks: dict | None):
+    for i, (label, f) in enumerate((marks or {}).items()):
+        if not (F_BAND[0] <= f <= F_BAND[1]):
+            continue
+        kind = next((k for k in MARK_STYLE if label.startswith(k)), None)
+        color, style = MARK_STYLE.get(kind, ("0.3", "--"))
+        ax.axvline(f, color=color, ls=style, lw=1.0)
+        ax.text(f, 0.98 - 0.09 * (i % 4), f" {label} {f:.3g} Hz", transform=ax.get_xaxis_transform(), fontsize=6.5,
+                color=color, va="top", ha="left")
+
+
+def _wk(ax, unit):
+    """The ISO 2631-1 W_k weighting (vertical, seat) on a right-hand axis of a vertical-acceleration panel."""
+    if pretty(unit) != "m/s²":
+        return
+    from fmus.evaluation_filters import W_K, analog_magnitude
+
+    f = np.logspace(math.log10(F_BAND[0]), math.log10(F_BAND[1]), 200)
+    twin = ax.twinx()
+    twin.loglog(f, analog_magnitude(W_K, f), color="0.55", ls="--", lw=0.9)
+    twin.set_ylim(0.05, 2.0)
+    twin.set_ylabel("W_k weighting [-] (dashed)", fontsize=7, color="0.45")
+    twin.tick_params(labelsize=7, colors="0.45")
+
+
+def _limits(ax, values):
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if len(v):
+        top = v.max()
+        bottom = max(np.percentile(v, 1), top * 1e-8)  # a deep notch must not squash the rest
+        ax.set_ylim(bottom / 2, top * 2)
+
+
+def _spectrum_plot(data: pd.DataFrame, value: str, columns, path, title, units, ylabel, marks, weighting=True):
+    columns = [c for c in columns if c in set(data["signal"])][:MAX_SIGNALS]
+    fig, axes = plt.subplots(max(1, len(columns)), 1, figsize=(9, 2.5 * max(1, len(columns)) + 0.6), sharex=True,
+                             squeeze=False)
+    runs = list(dict.fromkeys(data["run"]))
+    for ax, col in zip(axes[:, 0], columns):
+        sub = data[(data["signal"] == col) & (data["frequency_Hz"] >= F_BAND[0] - 1e-9)
+                   & (data["frequency_Hz"] <= F_BAND[1] + 1e-9)]
+        for run in runs:
+            r = sub[sub["run"] == run]
+            ax.loglog(r["frequency_Hz"], r[value], lw=0.9, label=run)
+        _limits(ax, sub[value])
+        ax.set_xlim(*F_BAND)
+        ax.set_ylabel(f"{col}\n{ylabel(units.get(col))}", fontsize=8)
         ax.grid(alpha=0.3, which="both")
+        _marks(ax, marks)
+        if weighting:
+            _wk(ax, units.get(col))
+        _legend(ax, len(runs))
     axes[0, 0].set_title(title)
-    if len(frames) > 1:
-        axes[0, 0].legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel("frequency [Hz]")
     return _save(fig, path)
 
 
-def criteria_against(table, x: str, criteria, path, group: str | None = None, title="") -> Path:
+def psd_caption(frames: dict, columns, t_start=0.0) -> str:
+    """How psd() estimates, for the figure's caption: segment length, resolution, averages."""
+    how = set()
+    for df in frames.values():
+        for col in columns:
+            if col in df:
+                x, fs = _record(df, col, t_start)
+                nperseg, averages = segments(len(x), fs)
+                how.add((nperseg / fs, averages, len(x) / fs))
+    return _psd_how(how)
+
+
+def _psd_how(how) -> str:
+    return "; ".join(f"Welch, Hann {seg:.3g} s segments (resolution {1 / seg:.3g} Hz), 50 % overlap, "
+                     f"{k} averages over {dur:.4g} s" + ("" if k >= AVERAGES else " (a record this short allows no more)")
+                     for seg, k, dur in sorted(how))
+
+
+def psd(frames: dict, columns, path, title="", f_max=None, t_start=0.0, units=None, marks=None) -> Path:
+    """PSD of each column, log-log over F_BAND, W_k weighting and ``marks`` (label -> Hz) drawn;
+    the plotted frame goes to ``path`` with .csv.  (f_max: kept for callers; the band is F_BAND.)"""
+    data, _ = psd_frame(frames, list(columns), t_start)
+    data.to_csv(Path(path).with_suffix(".csv"), index=False)
+    return _spectrum_plot(data, "psd", list(columns), path, title, units or {}, lambda u: f"PSD [{psd_unit(u)}]",
+                          marks)
+
+
+def response(frames: dict, columns, input_column: str, path, title="", units=None, marks=None, band=F_BAND) -> Path:
+    """|H(f)| of each column against the road input ``input_column``, log-log, marks drawn; data as CSV."""
+    units = units or {}
+    data, _ = response_frame(frames, list(columns), input_column, band)
+    data.to_csv(Path(path).with_suffix(".csv"), index=False)
+    unit_in = pretty(units.get(input_column, "m"))
+    return _spectrum_plot(data, "gain", list(columns), path, title, units,
+                          lambda u: f"|H| [{pretty(u)} / {unit_in}]", marks, weighting=False)
+
+
+# ------------------------------------------------------------------ sweeps and variants
+
+def criteria_against(table, x: str, criteria, path, group: str | None = None, title="", units=None) -> Path:
     """Each criterion against one swept parameter, a line per variant of ``group``."""
+    units = units or {}
     criteria = list(criteria)[:MAX_SIGNALS]
     fig, axes = plt.subplots(len(criteria), 1, figsize=(7, 2.1 * len(criteria) + 0.6), sharex=True, squeeze=False)
     groups = [(None, table)] if group is None else list(table.groupby(group, sort=False))
@@ -80,33 +278,41 @@ def criteria_against(table, x: str, criteria, path, group: str | None = None, ti
         for name, sub in groups:
             sub = sub.sort_values(x)
             ax.plot(sub[x], sub[crit], "o-", label=str(name) if name is not None else None)
-        ax.set_ylabel(crit, fontsize=8)
+        ax.set_ylabel(axis_label(crit, units.get(crit)), fontsize=8)
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
     if group is not None:
         axes[0, 0].legend(fontsize=8)
-    axes[-1, 0].set_xlabel(x)
+    axes[-1, 0].set_xlabel(axis_label(x, units.get(x)))
     return _save(fig, path)
 
 
-def bars(values: dict, path, title="", reference: str | None = None) -> Path:
-    """values: criterion -> {variant: value}. Bars relative to ``reference`` (the first variant) in %,
-    so criteria of different units share one axis; the absolute values are printed on the bars."""
+def bars(values: dict, path, title="", reference: str | None = None, units=None) -> Path:
+    """values: criterion -> {variant: value}.  Bars are each variant's difference from ``reference``
+    (the first variant) in %, so criteria of different units share one axis and a 5 % change is
+    visible; the values themselves (with units) are printed on the bars."""
+    units = units or {}
     names = list(values)
     variants = list(next(iter(values.values())))
     reference = reference or variants[0]
-    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.8))
-    width = 0.8 / len(variants)
-    for j, var in enumerate(variants):
-        rel = [100 * values[n][var] / values[n][reference] for n in names]
-        xs = np.arange(len(names)) + (j - (len(variants) - 1) / 2) * width
+    others = [v for v in variants if v != reference]
+    fig, ax = plt.subplots(figsize=(1.9 * len(names) + 2.5, 4.2))
+    width = 0.8 / max(1, len(others))
+    for j, var in enumerate(others):
+        rel = [100 * (values[n][var] / values[n][reference] - 1) for n in names]
+        xs = np.arange(len(names)) + (j - (len(others) - 1) / 2) * width
         drawn = ax.bar(xs, rel, width, label=var)
-        for rect, n in zip(drawn, names):
-            ax.annotate(f"{values[n][var]:.3g}", (rect.get_x() + rect.get_width() / 2, rect.get_height()),
-                        ha="center", va="bottom", fontsize=7)
-    ax.set_xticks(np.arange(len(names)), names, fontsize=8, rotation=15)
-    ax.set_ylabel(f"% of {reference}")
-    ax.axhline(100, color="k", lw=0.6)
+        for rect, n, r in zip(drawn, names, rel):
+            ax.annotate(f"{r:+.1f} %\n{values[n][var]:.3g}", (rect.get_x() + rect.get_width() / 2, r),
+                        ha="center", va="bottom" if r >= 0 else "top", fontsize=6.5)
+    ax.set_xticks(np.arange(len(names)),
+                  [f"{n}\n[{pretty(units.get(n))}]\n{reference}: {values[n][reference]:.3g}" for n in names],
+                  fontsize=7)
+    ax.set_ylabel(f"difference from {reference} [%]")
+    ax.axhline(0, color="k", lw=0.6)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo - 0.15 * (hi - lo), hi + 0.15 * (hi - lo))  # room for the labels
+    ax.grid(alpha=0.3, axis="y")
     ax.set_title(title)
     ax.legend(fontsize=8)
     return _save(fig, path)

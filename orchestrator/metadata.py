@@ -42,11 +42,33 @@ def versions() -> dict:
             pass
     try:
         root = Path(__file__).resolve().parent.parent
-        out["git"] = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+        git = ["git", "-C", str(root)]
+        out["git"] = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True,
                                     timeout=5).stdout.strip() or None
+        if out["git"]:  # uncommitted changes mean the commit alone does not reproduce the result
+            status = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                    text=True, timeout=5).stdout
+            out["git_dirty"] = bool(status.strip())
     except (OSError, subprocess.SubprocessError):
         pass
     return out
+
+
+def unit_of(variable) -> str:
+    """A variable's unit: its declared unit, else a trailing "[unit]" in its description
+    (how declarations give units that are not SI unit strings, e.g. VDV's m/s2.s^0.25)."""
+    unit = getattr(variable, "unit", None) or getattr(getattr(variable, "declaredType", None), "unit", None)
+    if unit:
+        return unit
+    text = (getattr(variable, "description", None) or "").rstrip()
+    if text.endswith("]") and "[" in text:
+        return text[text.rindex("[") + 1:-1]
+    return ""
+
+
+def units(resolved) -> dict:
+    """'component.variable' -> unit of every variable of the system's FMUs (from their modelDescription)."""
+    return {f"{name}.{v.name}": unit_of(v) for name, md in resolved.descriptions.items() for v in md.modelVariables}
 
 
 def seeds(system) -> dict:
@@ -71,6 +93,7 @@ def describe(system, resolved=None, *, source=None, overrides=None, options=None
         meta["system_file_sha256"] = sha256_of(source)
     if resolved is not None:
         meta["fmu_guids"] = {name: md.guid for name, md in resolved.descriptions.items()}
+        meta["units"] = units(resolved)
     if options:
         meta["options"] = dict(options)
     if elapsed is not None:

@@ -1,16 +1,33 @@
-"""`cosim report`: the PNGs of a run or a sweep and one HTML page with them and the metadata."""
+"""`cosim report`: the figures of a run or a sweep and one HTML page with them.
+
+A page starts with a short header (road, duration, step and algorithm, seeds, commit, date) and
+links to the files a result is made of; tables give every value with its unit (from the FMUs'
+modelDescription, recorded in the run's metadata) and flag values beyond a limit.  The studies
+build their pages from the same pieces (`page`, `summary`, `criteria_table`,
+`parameter_table`, `seed_comparison`)."""
 
 from __future__ import annotations
 
 import html
 import json
+import os
 from pathlib import Path
 
 import pandas as pd
 
 from cosim.errors import CosimError
 
-from . import figures, metadata, sweep_store
+from . import figures, marks, metadata
+
+ISO_CLASSES = "ABCDEFGH"
+SWEPT_SINE = "sine_sweep"
+# what the gap column of a seed comparison says until a road-level explanation is given for it
+GAP_PLACEHOLDER = "not estimated"
+STYLE = ("body{font-family:sans-serif;max-width:1150px;margin:auto;padding:0 12px}img{max-width:100%}"
+         "table{border-collapse:collapse;font-size:13px;margin-bottom:10px}td,th{border:1px solid #ccc;"
+         "padding:2px 6px;text-align:right}th{background:#f3f3f3}td:first-child{text-align:left}"
+         ".flag{background:#fde2e1;color:#8a1f11;font-weight:bold}.head td{text-align:left}"
+         "figcaption{font-size:13px;color:#444;margin-bottom:18px}.note{font-size:13px;color:#444}")
 
 
 class ReportError(CosimError):
@@ -21,24 +38,183 @@ def read_frame(path: Path) -> pd.DataFrame:
     return pd.read_parquet(path) if Path(path).suffix == ".parquet" else pd.read_csv(path)
 
 
-def page(out: Path, title: str, images: list, meta: dict, tables=()) -> Path:
-    """images: [(file name in out, caption)]; tables: [(heading, DataFrame)]."""
+# ------------------------------------------------------------------ units, limits, header
+
+def units_for(meta: dict, columns=()) -> dict:
+    """column -> unit: the metadata's (from the modelDescription), else the built-in model's declaration."""
+    units = dict(meta.get("units") or {})
+    missing = [c for c in columns if c not in units and "." in c]
+    if missing:
+        import fmus
+
+        for c in missing:
+            comp, name = c.split(".", 1)
+            try:
+                units[c] = metadata.unit_of(fmus.get(meta.get("models", {}).get(comp))[name])
+            except Exception:
+                pass
+    return units
+
+
+def limit(name: str, value: float) -> tuple[str, bool]:
+    """The limit a criterion is judged against, and whether ``value`` is beyond it."""
+    if name.endswith("liftoff.fraction"):
+        return "0: the tire keeps contact", value > 0
+    if name.endswith("outside.fraction"):
+        return "0: travel inside the working space (stops)", value > 0
+    if name.endswith("dynamic_ratio"):
+        return "< 1/3: lift-off unlikely (3 sigma)", value >= 1 / 3
+    if name.endswith(".vdv") and not name.startswith(("pitch", "roll")):
+        return "< 8.5 m/s^1.75: below the ISO 2631-1 Annex B caution zone", value >= 8.5
+    if name.endswith("crest_factor"):
+        return "<= 9: ISO 2631-1 basic method applies", value > 9
+    if name.endswith("weighted_rms") and not name.startswith(("pitch", "roll")) or name == "comfort.total":
+        bands = ((0.315, "not uncomfortable"), (0.63, "a little uncomfortable"), (1.0, "fairly uncomfortable"),
+                 (1.6, "uncomfortable"), (2.5, "very uncomfortable"))
+        text = next((t for top, t in bands if value < top), "extremely uncomfortable")
+        return f"ISO 2631-1 Annex C: {text}", value >= 0.8
+    return "", False
+
+
+def _git(versions: dict) -> str:
+    commit = (versions or {}).get("git")
+    if not commit:
+        return "unknown (not a git checkout)"
+    dirty = (versions or {}).get("git_dirty")
+    flag = {True: " + uncommitted changes (dirty)", False: " (clean)"}.get(dirty, " (dirty flag not recorded)")
+    return commit[:12] + flag
+
+
+def road_text(parameters: dict, prefix="road.") -> str:
+    p = {k[len(prefix):]: v for k, v in parameters.items() if k.startswith(prefix)}
+    profile = p.get("profile", "iso8608")
+    speed = p.get("speed")
+    at = f" at {speed:g} m/s ({3.6 * speed:.0f} km/h)" if isinstance(speed, (int, float)) else ""
+    if profile == "iso8608":
+        cls = int(p.get("iso.class", 3))
+        return f"ISO 8608 class {ISO_CLASSES[cls - 1] if 1 <= cls <= 8 else cls}{at}"
+    if profile == SWEPT_SINE:
+        return (f"swept sine {1e3 * p.get('sweep.amplitude', 0.005):g} mm, {p.get('sweep.f_start', 0.5):g}-"
+                f"{p.get('sweep.f_end', 20.0):g} Hz over {p.get('sweep.duration', 30.0):g} s{at}")
+    return f"{profile}{at}"
+
+
+def summary(meta: dict) -> dict:
+    """The header of a run: label -> text."""
+    exp = meta.get("experiment", {})
+    params = meta.get("parameters", {})
+    out = {"system": meta.get("system", "")}
+    if "road" in meta.get("models", {}):
+        out["road"] = road_text(params)
+    if exp:
+        out["duration"] = f"{exp.get('stop_time', 0) - exp.get('start_time', 0):g} s"
+        out["step, algorithm"] = f"{exp.get('step_size', 0) * 1e3:g} ms, {exp.get('algorithm', '')}"
+    out["seeds"] = ", ".join(f"{k} = {v}" for k, v in meta.get("seeds", {}).items()) or "none (deterministic)"
+    out["commit"] = _git(meta.get("versions", {}))
+    out["date"] = meta.get("created", "")
+    if "elapsed_s" in meta:
+        out["run time"] = f"{meta['elapsed_s']:.1f} s"
+    return out
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return html.escape(str(value))
+
+
+def table_html(frame: pd.DataFrame, flags: pd.DataFrame | None = None) -> str:
+    """A DataFrame as an HTML table; cells where ``flags`` is True are marked."""
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
+    rows = []
+    for i in range(len(frame)):
+        cells = []
+        for j, c in enumerate(frame.columns):
+            flagged = flags is not None and c in flags.columns and bool(flags.iloc[i][c])
+            cells.append(f"<td{' class=flag' if flagged else ''}>{_cell(frame.iloc[i, j])}</td>")
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
+
+
+def page(out: Path, title: str, images: list, meta: dict | None = None, tables=(), header: dict | None = None,
+         links=(), notes=()) -> Path:
+    """images: [(file name in out, caption)]; tables: [(heading, DataFrame)] or (heading, DataFrame,
+    flags DataFrame or None, note); header: label -> text (default: summary(meta)); links: [(text, path)]."""
+    out = Path(out)
+    header = header if header is not None else summary(meta or {})
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%}"
-             "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:2px 6px}"
-             "pre{background:#f6f6f6;padding:8px;font-size:12px;overflow:auto}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>"]
-    for heading, frame in tables:
-        parts += [f"<h2>{html.escape(heading)}</h2>", frame.to_html(index=False, float_format=lambda v: f"{v:.4g}")]
+             f"<style>{STYLE}</style></head><body>", f"<h1>{html.escape(title)}</h1>",
+             "<table class=head>" + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>"
+                                             for k, v in header.items()) + "</table>"]
+    if links:
+        parts.append("<p>Files: " + " · ".join(
+            f"<a href='{html.escape(os.path.relpath(Path(p), out) if Path(p).is_absolute() or Path(p).exists() else str(p))}'>"
+            f"{html.escape(text)}</a>" for text, p in links) + "</p>")
+    parts += [f"<p class=note>{html.escape(n)}</p>" for n in notes]
+    for entry in tables:
+        heading, frame, flags, note = (tuple(entry) + (None, None))[:4]
+        parts += [f"<h2>{html.escape(heading)}</h2>", table_html(frame, flags)]
+        if note:
+            parts.append(f"<p class=note>{html.escape(note)}</p>")
     for name, caption in images:
         parts += [f"<figure><img src='{html.escape(Path(name).name)}' alt='{html.escape(caption)}'>"
                   f"<figcaption>{html.escape(caption)}</figcaption></figure>"]
-    parts += ["<h2>Metadata (to reproduce)</h2>", f"<pre>{html.escape(json.dumps(meta, indent=2, default=str))}</pre>",
-              "</body></html>"]
-    path = Path(out) / "index.html"
+    parts.append("</body></html>")
+    path = out / "index.html"
     path.write_text("\n".join(parts))
     return path
 
+
+# ------------------------------------------------------------------ tables
+
+def criteria_table(values: dict, units: dict, prefix="eval.") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """criterion -> value as a table of criterion, unit, value, limit; and the flags of the value cells."""
+    rows, flags = [], []
+    for name, value in values.items():
+        text, beyond = limit(name, float(value))
+        rows.append({"criterion": name, "unit": figures.pretty(units.get(prefix + name)), "value": float(value),
+                     "limit": text})
+        flags.append({"value": beyond})
+    return pd.DataFrame(rows), pd.DataFrame(flags)
+
+
+def parameter_table(metas: dict) -> pd.DataFrame:
+    """The parameters (and models) that differ between compared runs: label -> run metadata."""
+    labels = list(metas)
+    values = {lab: dict(m.get("parameters", {}), **{f"{c}.model": v for c, v in m.get("models", {}).items()})
+              for lab, m in metas.items()}
+    keys = sorted(set().union(*values.values())) if values else []
+    units = units_for(next(iter(metas.values()), {}), keys)
+    rows = []
+    for k in keys:
+        got = [values[lab].get(k) for lab in labels]
+        if len({json.dumps(g, default=str) for g in got}) > 1:
+            rows.append({"parameter": k, "unit": figures.pretty(units.get(k)) if not k.endswith(".model") else "",
+                         **{lab: ("default" if g is None else g) for lab, g in zip(labels, got)}})
+    return pd.DataFrame(rows, columns=["parameter", "unit", *labels])
+
+
+def seed_comparison(rows, variants, explanation: dict | None = None) -> pd.DataFrame:
+    """Seed values beside ours: rows (criterion, unit, seed {variant: value}, ours {variant: value}).
+
+    The last column explains the gap; ``explanation`` maps a criterion to that text (the place for
+    a road-level estimate such as the spectral RMS of the linearised system on the seed's road);
+    without one it says GAP_PLACEHOLDER."""
+    ref, var = variants
+    out = []
+    for name, unit, seed, ours in rows:
+        row = {"criterion": name, "unit": figures.pretty(unit)}
+        for v in variants:
+            row[f"seed {v}"], row[f"ours {v}"] = seed.get(v), ours.get(v)
+        for who, vals in (("seed", seed), ("ours", ours)):
+            a, b = vals.get(ref), vals.get(var)
+            row[f"{who} {var} vs {ref} [%]"] = 100 * (b / a - 1) if a and b is not None else None
+        row["gap explained"] = (explanation or {}).get(name, GAP_PLACEHOLDER)
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+# ------------------------------------------------------------------ run and sweep reports
 
 def report(results: str | Path, out: str | Path | None = None) -> Path:
     results = Path(results)
@@ -49,6 +225,56 @@ def report(results: str | Path, out: str | Path | None = None) -> Path:
     raise ReportError(f"{results}: not a run's results (.parquet/.csv) or a sweep folder (with criteria.parquet)")
 
 
+def settling_time(meta: dict, frame: pd.DataFrame) -> float:
+    """Time cut before a PSD: the evaluation's t_settle if set, else the start transient
+    (min(2 s, 20 % of the record): a 1 Hz body mode with 25 % damping decays by e^-3 in 2 s)."""
+    t_settle = meta.get("parameters", {}).get("eval.t_settle", 0.0) or 0.0
+    t0, t1 = float(frame["time"].iloc[0]), float(frame["time"].iloc[-1])
+    return t0 + (t_settle if t_settle > 0 else min(2.0, 0.2 * (t1 - t0)))
+
+
+def spectrum_signals(columns, units) -> list[str]:
+    """What a spectrum is drawn of: accelerations and tire forces."""
+    return [c for c in columns if not c.startswith("eval.") and
+            (figures.pretty(units.get(c)) in ("m/s²", "rad/s²") or c.endswith("tire.F"))]
+
+
+def road_input(columns) -> str | None:
+    for c in ("road.FL.z", "road.z"):
+        if c in columns:
+            return c
+    return next((c for c in columns if c.startswith("road.") and c.endswith(".z")), None)
+
+
+def spectra(frames: dict, meta: dict, units: dict, out: Path, name="", title="") -> list:
+    """The run's spectrum figure: |H(f)| against the road for a swept sine, else the PSD; [(png, caption)]."""
+    columns = next(iter(frames.values())).columns
+    signals = spectrum_signals(columns, units)
+    if not signals:
+        return []
+    mark = marks.frequencies(meta)
+    mark_text = ", ".join(f"{k} {v:.3g} Hz" for k, v in mark.items()) or "none (no built-in corner)"
+    params = meta.get("parameters", {})
+    source = road_input(columns)
+    if params.get("road.profile") == SWEPT_SINE and source:
+        band = (params.get("road.sweep.f_start", 0.5), params.get("road.sweep.f_end", 20.0))
+        png = figures.response(frames, signals, source, out / f"{name}response.png", title=title or "response to the road",
+                               units=units, marks=mark, band=(max(band[0], figures.F_BAND[0]), band[1]))
+        how = figures.response_frame(frames, signals, source, band)[1]
+        rate = (band[1] - band[0]) / params.get("road.sweep.duration", 30.0)
+        return [(png.name, f"|H(f)| of each signal against the road input {source} over the sweep band "
+                           f"{band[0]:g}-{band[1]:g} Hz ({how}); marked: {mark_text}. The sweep runs at {rate:.3g} Hz/s: "
+                           "where it crosses a mode's half-power band faster than the mode settles, and in its first "
+                           "and last period, |H| is not the steady-state response. "
+                           f"Data: {png.with_suffix('.csv').name}")]
+    t_start = settling_time(meta, next(iter(frames.values())))
+    png = figures.psd(frames, signals, out / f"{name}psd.png", title=title or "power spectral density",
+                      t_start=t_start, units=units, marks=mark)
+    how = figures.psd_caption(frames, signals, t_start)
+    return [(png.name, f"PSD from t = {t_start:g} s (settling cut; {how}); dashed: ISO 2631-1 W_k weighting; "
+                       f"marked: {mark_text}. Data: {png.with_suffix('.csv').name}")]
+
+
 def run_report(path: Path, out: Path) -> Path:
     try:
         frame = read_frame(path)
@@ -57,16 +283,47 @@ def run_report(path: Path, out: Path) -> Path:
     if "time" not in frame:
         raise ReportError(f"{path}: has no 'time' column; not a cosim result")
     out.mkdir(parents=True, exist_ok=True)
+    meta = metadata.read(path)
+    units = units_for(meta, frame.columns)
     signals = [c for c in frame.columns[1:] if not c.startswith("eval.")]
-    acc = figures.accelerations(frame.columns)
-    images = [(figures.time_series({path.stem: frame}, acc or signals, out / "time_series.png",
-                                   title=path.stem).name, "time series")]
-    if acc:
-        images.append((figures.psd({path.stem: frame}, acc, out / "psd.png", title="PSD of accelerations").name,
-                       "PSD of accelerations (Welch, 4 s segments)"))
+    images = [(figures.signals_by_unit(frame, signals, units, out / "signals.png", title=path.stem).name,
+               f"every recorded signal ({len(signals)}), one axis per unit")]
+    images += spectra({path.stem: frame}, meta, units, out)
     crit = {k[5:]: frame[k].iloc[-1] for k in frame.columns if k.startswith("eval.")}
-    tables = [("Criteria at the end of the run", pd.DataFrame({"criterion": list(crit), "value": list(crit.values())}))] if crit else []
-    return page(out, f"Run: {path.name}", images, metadata.read(path), tables)
+    tables = []
+    if crit:
+        table, flags = criteria_table(crit, units)
+        tables.append(("Criteria at the end of the run", table, flags, "Flagged: beyond the limit in its row."))
+    links = [("results", path), ("system", path.with_name(path.stem + ".system.toml")),
+             ("metadata", path.with_name(path.stem + ".meta.json"))]
+    return page(out, f"Run: {path.name}", images, meta, tables, links=[(t, p) for t, p in links if Path(p).exists()])
+
+
+CRITERIA_ORDER = ("weighted_rms", "rms", "vdv", "crest_factor", "comfort.total", "K_ges", "tire.dynamic.rms",
+                  "tire.dynamic_rms", "tire.dynamic_ratio", "liftoff.fraction", "travel.peak", "outside.fraction")
+CORNERS = ("FL", "FR", "RL", "RR")
+
+
+def sweep_criteria(table: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """The criteria to show per point: the ride values at each point, and the worst of the four
+    corners for tire and travel criteria (the per-corner values are in criteria.csv)."""
+    shown = pd.DataFrame(index=table.index)
+    names = []
+    for key in CRITERIA_ORDER:
+        cols = [c for c in table.columns if c == key or c.endswith("." + key) or c.endswith(key)]
+        cols = [c for c in cols if pd.api.types.is_numeric_dtype(table[c]) and "running" not in c
+                and not c.endswith(("x.rms", "y.rms", ".a.rms", ".a.peak", ".F.rms", ".F.peak", ".travel.rms"))]
+        corner = [c for c in cols if c.split(".", 1)[0] in CORNERS]
+        for c in [c for c in cols if c not in corner and c not in names]:
+            if key == "rms" and (c.endswith("weighted_rms") or "tire" in c):
+                continue
+            shown[c] = table[c]
+            names.append(c)
+        if corner:
+            name = f"max of corners: {corner[0].split('.', 1)[1]}"
+            shown[name] = table[corner].max(axis=1)
+            names.append(name)
+    return shown, names
 
 
 def sweep_report(folder: Path, out: Path) -> Path:
@@ -74,42 +331,78 @@ def sweep_report(folder: Path, out: Path) -> Path:
     info = json.loads((folder / "sweep.json").read_text()) if (folder / "sweep.json").is_file() else {}
     swept = info.get("swept", [])
     out.mkdir(parents=True, exist_ok=True)
+    points = {p.stem: json.loads(p.read_text()) for p in sorted((folder / "points").glob("*.json"))}
+    metas = {pid: e.get("meta", {}) for pid, e in points.items() if e.get("status") == "ok"}
+    first = next(iter(metas.values()), {})
+    units = units_for(first, [f"eval.{c}" for c in table.columns])
+    units.update({c: units.get(f"eval.{c}", "") for c in table.columns})
+    for c in table.columns:  # recorded signals' .rms / .peak carry the signal's unit
+        if c.endswith((".rms", ".peak")) and not units.get(c):
+            units[c] = units.get(c.rsplit(".", 1)[0], "")
     ok = table[table["status"] == "ok"]
-    numeric = [c for c in ok.columns if c not in swept + ["point", "status", "error", "elapsed_s", "simulate_s", "worker"]
-               and pd.api.types.is_numeric_dtype(ok[c])]
-    headline = [c for c in ("K_ges", "body.rms", "body.weighted_rms", "tire.dynamic.rms", "driver.weighted_rms",
-                            "middle.weighted_rms", "rear.weighted_rms", "tire.dynamic_rms") if c in numeric] or numeric[:4]
+    label = {row["point"]: ", ".join(f"{row[k]:.4g}" if isinstance(row[k], float) else str(row[k]) for k in swept)
+             or row["point"] for _, row in table.iterrows()}
+
+    shown, names = sweep_criteria(table)
+    for name in names:
+        if name.startswith("max of corners: "):
+            units[name] = units.get(f"FL.{name.split(': ', 1)[1]}", "")
+    flags = pd.DataFrame({f"{n} [{figures.pretty(units.get(n))}]": [limit(n.split(": ")[-1], v)[1] if pd.notna(v)
+                                                                    else False for v in shown[n]] for n in names})
+    display = pd.concat([table[[s for s in swept if s in table]].reset_index(drop=True),
+                         shown.rename(columns={n: f"{n} [{figures.pretty(units.get(n))}]" for n in names})
+                         .reset_index(drop=True), table[["status", "error", "point"]].reset_index(drop=True)], axis=1)
+    limits = sorted({f"{n.split(': ')[-1].rsplit('.', 1)[-1]}: {limit(n.split(': ')[-1], 0.0)[0]}" for n in names
+                     if limit(n.split(": ")[-1], 0.0)[0]})
+
+    headline = [n for n in names if n.endswith(("weighted_rms", "K_ges", "dynamic.rms", "dynamic_rms"))][:MAX_BARS] \
+        or names[:4]
     images = []
     params = [s for s in swept if s in ok and pd.api.types.is_numeric_dtype(ok[s]) and ok[s].nunique() > 1]
     groups = [s for s in swept if s in ok and s not in params]
+    okshown = shown.loc[ok.index].join(ok[swept]) if len(ok) else shown
     for x in params:
         name = f"criteria_vs_{x.replace('.', '_')}.png"
-        figures.criteria_against(ok, x, headline, out / name, group=groups[0] if groups else None,
-                                 title=f"criteria against {x}")
+        figures.criteria_against(okshown, x, headline, out / name, group=groups[0] if groups else None,
+                                 title=f"criteria against {x}", units=units)
         images.append((name, f"criteria against {x}"))
     for g in groups:
-        means = ok.groupby(g, sort=False)[headline].mean()
+        means = okshown.groupby(g, sort=False)[headline].mean()
         if len(means) > 1:
             name = f"bars_{g.replace('.', '_')}.png"
-            figures.bars({c: means[c].to_dict() for c in headline}, out / name, title=f"criteria by {g}")
-            images.append((name, f"criteria by {g} (mean over the other dimensions)"))
+            figures.bars({c: means[c].to_dict() for c in headline}, out / name, title=f"criteria by {g}", units=units)
+            images.append((name, f"criteria by {g}: difference from {means.index[0]} in % (mean over the other "
+                                 "dimensions), values printed on the bars"))
     frames = {}
-    shown_points = ok.head(figures.MAX_SIGNALS)
-    signals = sweep_store.read_signals(folder, list(shown_points["point"]))
-    for _, row in shown_points.iterrows():
-        frame = signals[signals["point"] == row["point"]].drop(columns="point")
-        if len(frame):
-            frames[", ".join(f"{k}={row[k]}" for k in swept) or row["point"]] = frame.reset_index(drop=True)
+    for _, row in ok.head(figures.MAX_SIGNALS).iterrows():
+        p = folder / "points" / f"{row['point']}.parquet"
+        if p.is_file():
+            frames[label[row["point"]]] = pd.read_parquet(p)
     if frames:
         cols = next(iter(frames.values())).columns
         acc = figures.accelerations(cols)
         if acc:
-            images.append((figures.time_series(frames, acc, out / "time_series.png", title="points").name, "time series"))
-            images.append((figures.psd(frames, acc, out / "psd.png", title="PSD of accelerations").name,
-                           "PSD of accelerations (Welch)"))
-    shown = table[["point", *[s for s in swept if s in table], "status", "error", *headline]]
+            sig_units = units_for(first, cols)
+            images.append((figures.time_series(frames, acc, out / "time_series.png", title="first points",
+                                               units=sig_units).name, "recorded accelerations of the first points"))
+        images += spectra(frames, first, units_for(first, next(iter(frames.values())).columns), out,
+                          title="spectra of the first points")
+    compare = parameter_table({label[pid]: m for pid, m in metas.items()}) if len(metas) > 1 else pd.DataFrame()
     failed = int((table["status"] != "ok").sum())
-    meta = {k: info.get(k) for k in ("system", "system_file", "system_sha256", "sweep_file", "options", "versions",
-                                     "command")}
-    return page(out, f"Sweep: {info.get('system', folder.name)} ({len(table)} points, {failed} failed)", images,
-                meta, [("Criteria per point", shown)])
+    header = summary(first)
+    header.pop("run time", None)
+    header.pop("system", None)
+    header = {"system": info.get("system", ""), "swept": ", ".join(swept) or "-",
+              "points": f"{len(table)} ({failed} failed)", **header}
+    links = [("criteria of every point (CSV)", folder / "criteria.csv"), ("sweep definition", folder / "sweep.json"),
+             ("points (results and metadata)", folder / "points")]
+    if info.get("system_file"):
+        links.append(("system file", Path(info["system_file"]).resolve()))
+    tables = [("Criteria per point", display, flags, "Flagged cells are beyond their limit: " + "; ".join(limits))]
+    if len(compare):
+        tables.append(("Parameters that differ between the points", compare))
+    return page(out, f"Sweep: {info.get('system', folder.name)}", images, header=header, tables=tables,
+                links=[(t, p) for t, p in links if Path(p).exists()])
+
+
+MAX_BARS = 6

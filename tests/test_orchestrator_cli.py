@@ -58,9 +58,9 @@ def test_report_of_a_run_makes_pngs_and_one_html_page(run_dir):
     out, _ = run_dir
     res = cosim("report", out / "r.parquet", "-o", out / "rep")
     assert res.returncode == 0, res.stderr
-    assert {"time_series.png", "psd.png", "index.html"} <= {p.name for p in (out / "rep").iterdir()}
+    assert {"signals.png", "response.png", "response.csv", "index.html"} <= {p.name for p in (out / "rep").iterdir()}
     page = (out / "rep" / "index.html").read_text()
-    assert "time_series.png" in page and "psd.png" in page and "fmu_guids" in page
+    assert "signals.png" in page and "response.png" in page and "r.meta.json" in page and "r.system.toml" in page
 
 
 @pytest.mark.parametrize("args, message", [

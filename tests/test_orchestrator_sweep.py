@@ -139,6 +139,10 @@ def test_report_of_a_sweep(swept):
     assert res.returncode == 0, res.stderr
     files = {p.name for p in (folder / "out" / "report").iterdir()}
     assert {"index.html", "criteria_vs_car_d_bw.png", "bars_corner.png", "time_series.png", "psd.png"} <= files
+    page = (folder / "out" / "report" / "index.html").read_text()
+    # every criterion with its unit, the failed points, the parameters that differ between points
+    assert "liftoff.fraction [-]" in page and "body.vdv [m/s^1.75]" in page and "failed" in page
+    assert "Parameters that differ" in page and "car.model" in page
 
 
 @pytest.mark.parametrize("text, message", [
