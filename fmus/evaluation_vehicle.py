@@ -4,7 +4,7 @@ Accelerations at the driver seat (vertical, longitudinal, lateral), the middle a
 the body; pitch and roll angular accelerations; force and travel of the four corners.
 ISO 2631-1 weightings: W_k vertical, W_d horizontal, W_e rotational; the driver's vibration
 total value combines them with the comfort factors of ISO 2631-1 8.2 (seat surface: k = 1 for
-x, y, z; 0.63 m/rad roll, 0.4 m/rad pitch).  Seed 002 Table 3: RMS pitch and roll angular
+x, y, z; 0.63 m/rad roll, 0.4 m/rad pitch).  Seed 002's full-vehicle criteria: RMS pitch and roll angular
 acceleration (unweighted), RMS dynamic tire load, K_ges."""
 
 import sympy as sp

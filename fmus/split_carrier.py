@@ -10,7 +10,8 @@ to limit the relative motion between m_w and m_a", "bounded to a few millimeters
 Same connectors as QuarterCar; forces are totals (preloads m_b g on the suspension,
 (m_b + m_a) g on the joint spring), so the corner starts at rest on a flat road.
 
-Defaults: seed 002 Table 1, front 3M (m_b 189, m_w 23, m_a 11 kg), k = 1.  The LEV
+Defaults: the front 3M masses of seed 002 (m_b 189, m_w 23, m_a 11 kg; docs/studies/seed_002_lev.md),
+k = 1.  The LEV
 spring, damper and tire values are assumed (see fmus/vehicles/lev.py): 14 kN/m,
 1 kN s/m, 120 kN/m tire; d_aw 150 N s/m (seed 002: the bushing gives "low damping
 d_aw"); joint stops at +-10 mm (assumed, "a few millimeters" in service)."""

@@ -37,7 +37,9 @@ def axis_label(name: str, unit: str | None) -> str:
 
 def psd_unit(unit: str | None) -> str:
     u = pretty(unit)
-    return "1/Hz" if u == "-" else f"({u})²/Hz"
+    if u == "-":
+        return "1/Hz"
+    return f"{u}²/Hz" if u.isalpha() else f"({u})²/Hz"
 
 
 def accelerations(columns) -> list[str]:
@@ -90,8 +92,9 @@ def signals_by_unit(frame: pd.DataFrame, columns, units: dict, path, title="") -
     """Every signal, one axis per unit (more than MAX_SIGNALS of one unit: several axes)."""
     panels = []
     for unit, cols in by_unit(columns, units).items():
-        for i in range(0, len(cols), MAX_SIGNALS):
-            panels.append((unit, cols[i:i + MAX_SIGNALS]))
+        for group in _by_range(frame, cols):
+            for i in range(0, len(group), MAX_SIGNALS):
+                panels.append((unit, group[i:i + MAX_SIGNALS]))
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.1 * len(panels) + 0.6), sharex=True, squeeze=False)
     t = frame["time"].to_numpy()
     for ax, (unit, cols) in zip(axes[:, 0], panels):
@@ -103,6 +106,20 @@ def signals_by_unit(frame: pd.DataFrame, columns, units: dict, path, title="") -
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time [s]")
     return _save(fig, path)
+
+
+def _by_range(frame, cols, factor=20.0):
+    """Signals of one unit in groups whose peak-to-peak ranges are within ``factor`` of each other,
+    so a 100 m distance does not flatten 5 mm travels on the same axis."""
+    span = {c: float(np.ptp(frame[c].to_numpy())) for c in cols}
+    groups = []
+    for c in sorted(cols, key=lambda c: -span[c]):
+        if groups and span[c] * factor >= span[groups[-1][0]]:
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    order = {c: i for i, c in enumerate(cols)}
+    return [sorted(g, key=order.get) for g in groups]
 
 
 # ------------------------------------------------------------------ spectra
@@ -172,13 +189,12 @@ def response_frame(frames: dict, columns, input_column: str, band=F_BAND, pad=4)
 
 
 def _marks(ax, marks: dict | None):
-    for i, (label, f) in enumerate((marks or {}).items()):
-        if not (F_BAND[0] <= f <= F_BAND[1]):
-            continue
+    shown = sorted((f, label) for label, f in (marks or {}).items() if F_BAND[0] <= f <= F_BAND[1])
+    for i, (f, label) in enumerate(shown):  # by frequency, labels stepped down so neighbours do not overlap
         kind = next((k for k in MARK_STYLE if label.startswith(k)), None)
         color, style = MARK_STYLE.get(kind, ("0.3", "--"))
         ax.axvline(f, color=color, ls=style, lw=1.0)
-        ax.text(f, 0.98 - 0.09 * (i % 4), f" {label} {f:.3g} Hz", transform=ax.get_xaxis_transform(), fontsize=6.5,
+        ax.text(f, 0.98 - 0.075 * (i % 6), f" {label} {f:.3g} Hz", transform=ax.get_xaxis_transform(), fontsize=6.5,
                 color=color, va="top", ha="left")
 
 

@@ -89,7 +89,7 @@ def road_text(parameters: dict, prefix="road.") -> str:
     p = {k[len(prefix):]: v for k, v in parameters.items() if k.startswith(prefix)}
     profile = p.get("profile", "iso8608")
     speed = p.get("speed")
-    at = f" at {speed:g} m/s ({3.6 * speed:.0f} km/h)" if isinstance(speed, (int, float)) else ""
+    at = f" at {speed:.3g} m/s ({3.6 * speed:.0f} km/h)" if isinstance(speed, (int, float)) else ""
     if profile == "iso8608":
         cls = int(p.get("iso.class", 3))
         return f"ISO 8608 class {ISO_CLASSES[cls - 1] if 1 <= cls <= 8 else cls}{at}"
@@ -118,6 +118,8 @@ def summary(meta: dict) -> dict:
 
 
 def _cell(value) -> str:
+    if value is None or isinstance(value, float) and value != value:
+        return "–"
     if isinstance(value, float):
         return f"{value:.4g}"
     return html.escape(str(value))
@@ -153,7 +155,7 @@ def page(out: Path, title: str, images: list, meta: dict | None = None, tables=(
     parts += [f"<p class=note>{html.escape(n)}</p>" for n in notes]
     for entry in tables:
         heading, frame, flags, note = (tuple(entry) + (None, None))[:4]
-        parts += [f"<h2>{html.escape(heading)}</h2>", table_html(frame, flags)]
+        parts += [f"<h2>{html.escape(heading)}</h2>", f"<div style='overflow-x:auto'>{table_html(frame, flags)}</div>"]
         if note:
             parts.append(f"<p class=note>{html.escape(note)}</p>")
     for name, caption in images:
@@ -179,18 +181,31 @@ def criteria_table(values: dict, units: dict, prefix="eval.") -> tuple[pd.DataFr
 
 
 def parameter_table(metas: dict) -> pd.DataFrame:
-    """The parameters (and models) that differ between compared runs: label -> run metadata."""
+    """The parameters (and models) that differ between compared runs: label -> run metadata.
+    Corners (FL, FR, RL, RR) with the same values are one row ("FL/FR/RL/RR.m_w")."""
     labels = list(metas)
     values = {lab: dict(m.get("parameters", {}), **{f"{c}.model": v for c, v in m.get("models", {}).items()})
               for lab, m in metas.items()}
     keys = sorted(set().union(*values.values())) if values else []
-    units = units_for(next(iter(metas.values()), {}), keys)
-    rows = []
+    units = {}
+    for m in metas.values():
+        units.update({k: u for k, u in units_for(m, keys).items() if u})
+    merged = {}  # (name without corner, values) -> corners, so equal corners share a row
     for k in keys:
-        got = [values[lab].get(k) for lab in labels]
-        if len({json.dumps(g, default=str) for g in got}) > 1:
-            rows.append({"parameter": k, "unit": figures.pretty(units.get(k)) if not k.endswith(".model") else "",
-                         **{lab: ("default" if g is None else g) for lab, g in zip(labels, got)}})
+        got = tuple(json.dumps(values[lab].get(k), default=str) for lab in labels)
+        if len(set(got)) < 2:
+            continue
+        comp, name = k.split(".", 1)
+        corner = next((c for c in CORNERS if comp == c or comp.startswith(c + "_")), None)
+        rest = comp[len(corner):] if corner else comp
+        merged.setdefault((rest + "." + name if corner else k, got), []).append((corner, k))
+    rows = []
+    for (name, _), members in merged.items():
+        corners = [c for c, _ in members if c]
+        k = members[0][1]
+        label = ("/".join(corners) + name if corners else name)
+        rows.append({"parameter": label, "unit": "" if k.endswith(".model") else figures.pretty(units.get(k)),
+                     **{lab: ("default" if values[lab].get(k) is None else values[lab].get(k)) for lab in labels}})
     return pd.DataFrame(rows, columns=["parameter", "unit", *labels])
 
 
@@ -352,8 +367,9 @@ def sweep_report(folder: Path, out: Path) -> Path:
     display = pd.concat([table[[s for s in swept if s in table]].reset_index(drop=True),
                          shown.rename(columns={n: f"{n} [{figures.pretty(units.get(n))}]" for n in names})
                          .reset_index(drop=True), table[["status", "error", "point"]].reset_index(drop=True)], axis=1)
-    limits = sorted({f"{n.split(': ')[-1].rsplit('.', 1)[-1]}: {limit(n.split(': ')[-1], 0.0)[0]}" for n in names
-                     if limit(n.split(": ")[-1], 0.0)[0]})
+    limits = sorted({f"{_kind(n)}: {limit(n.split(': ')[-1], 0.0)[0]}" for n in names
+                     if limit(n.split(": ")[-1], 0.0)[0] and not limit(n.split(": ")[-1], 0.0)[0].startswith("ISO 2631-1 Annex C")})
+    limits.append("weighted RMS: flagged from 0.8 m/s² (ISO 2631-1 Annex C: uncomfortable)")
 
     headline = [n for n in names if n.endswith(("weighted_rms", "K_ges", "dynamic.rms", "dynamic_rms"))][:MAX_BARS] \
         or names[:4]
@@ -406,3 +422,12 @@ def sweep_report(folder: Path, out: Path) -> Path:
 
 
 MAX_BARS = 6
+
+
+def _kind(name: str) -> str:
+    """The kind of a criterion for the limits note: 'tire.liftoff.fraction' -> 'liftoff.fraction'."""
+    base = name.split(": ")[-1]
+    for key in ("liftoff.fraction", "outside.fraction", "dynamic_ratio", "crest_factor", "vdv"):
+        if base.endswith(key):
+            return key
+    return base

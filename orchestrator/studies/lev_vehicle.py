@@ -1,8 +1,8 @@
 """Seed 002's light electric vehicle as a full vehicle (four corners on a VehicleBody), 2M or 3M.
 
-The corners are fmus.vehicles.lev's front and rear quarter cars (seed 002 Table 1 masses);
-the sprung mass and its centre of gravity follow from Table 1's per-corner sprung masses,
-so the static loads hold.  ASSUMED (seed 002 gives none): wheelbase 1.9 m, track 1.3 m,
+The corners are fmus.vehicles.lev's front and rear quarter cars (the masses of seed 002,
+docs/studies/seed_002_lev.md); the sprung mass and its centre of gravity follow from its
+per-corner sprung masses, so the static loads hold.  ASSUMED (seed 002 gives none): wheelbase 1.9 m, track 1.3 m,
 pitch inertia m a b (dynamic index 1), roll inertia m (0.4 m)^2, no anti-roll bars."""
 
 from __future__ import annotations
