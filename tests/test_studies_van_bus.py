@@ -3,7 +3,9 @@
 Van: the roll-off drop gives body frequencies within 0.1 Hz of seed 000's 1.56 / 1.95 Hz
 (FFT resolution with padding is far finer; the tolerance covers the damped shift), RMS body
 acceleration rises with speed.  Bus: the middle (passenger A) has the lowest weighted RMS,
-below driver and rear, as seed 001 reports, and a 10 % softer spring lowers all three."""
+below driver and rear, as seed 001 reports, and a 10 % softer spring lowers all three; no tire
+of the bus lifts off on class B at 20 m/s (the smallest force of each wheel after the settling
+time stays above zero in every variant); the report has the seed's modes beside the bus's."""
 
 from __future__ import annotations
 
@@ -56,6 +58,23 @@ def test_bus_weighted_rms_ordering_is_seed_001s(bus):
     assert set(t.index) == {"baseline", "stiffness +10%", "stiffness -10%", "damping x1.5", "damping x0.67"}
 
 
+def test_bus_tires_never_lift_off_on_class_b(bus):
+    tires = pd.read_csv(bus / "min_tire_force.csv").set_index("variant")
+    for wheel in ("FL", "FR", "RL", "RR"):
+        assert (tires[f"min {wheel} [kN]"] > 0).all(), wheel
+
+
+def test_bus_modes_table_has_the_seeds_five(bus):
+    modes = pd.read_csv(bus / "modes.csv").set_index("mode")
+    assert modes["seed 001 [Hz]"].to_dict() == {"roll": 2.37, "heave": 2.85, "pitch": 4.99, "rear hop": 9.77,
+                                                 "front hop": 11.44}
+    fitted = modes[modes["how"] == "fitted"]
+    assert set(fitted.index) == {"roll", "rear hop", "front hop"}
+    assert (fitted["difference [%]"].abs() < 0.5).all()
+
+
 def test_bus_figures(bus):
     for name in ("weighted_rms_bars.png", "psd.png", "index.html"):
         assert (bus / name).stat().st_size > 1000, name
+    page = (bus / "index.html").read_text()
+    assert "Modes: seed 001 beside this bus" in page and "Smallest tire force" in page

@@ -1,8 +1,8 @@
 """The light electric vehicle of seed 002 as quarter cars: reference 2M and split carrier 3M.
 
 From the mass table of seed 002 (docs/studies/seed_002_lev.md), front axle: 2M m_b 191,
-m_w 26 kg; 3M m_b 189, m_w 23, m_a 11 kg (rear: 178/29 and 175/23/15 kg, in REAR).  c_aw = k c_t, k = 1 (seed 002
-Fig. 3: "by selecting a proper value of the gain coefficient k such as k = 1.0, it is
+m_w 26 kg; 3M m_b 189, m_w 23, m_a 11 kg (rear: 178/29 and 175/23/15 kg, in REAR).
+c_aw = k c_t, k = 1 (seed 002 Fig. 3: "by selecting a proper value of the gain coefficient k such as k = 1.0, it is
 possible to shift the frequency of the mode related to the unsprung mass and also
 to reduce the magnitude of the resonance peak").  ASSUMED (seed 002 gives none):
 suspension rate 14 kN/m (1.34 Hz body), damping 1 kN s/m, tire 120 kN/m, d_t 50 N s/m,

@@ -1,11 +1,12 @@
-"""Seed 000: the van with leaf springs as equivalent coil springs.
+"""Seed 000 (docs/studies/seed_000_van.md): the van with leaf springs as equivalent coil springs.
 
 1. Roll-off drop test: all four wheels roll off a 90 mm ledge (seed 000: a 90 mm x 200 mm
    brick platform) at 2 m/s; the body height above each axle after the drop, by a
    zero-padded FFT, gives the front and rear body natural frequencies (seed: 1.56 / 1.95 Hz).
    (The FFT is of the height, not the acceleration: an acceleration spectrum of a damped
    oscillation peaks above the natural frequency.)
-2. Swept sine, 5 and 10 mm, 0.5 to 20 Hz: PSD of the body acceleration at each axle.
+2. Swept sine, 5 and 10 mm, 0.5 to 20 Hz: PSD of the body acceleration at each axle (as the
+   seed shows it) and its |H(f)| against the road under that axle.
 3. RMS body acceleration at the body centre against speed, 10-90 km/h, ISO 8608 class A:
    the leaf-spring equivalent corner (LeafEquivalent) against a plain coil corner
    (QuarterCar with the same wheel rate, linear damper, stops)."""
@@ -20,7 +21,7 @@ import pandas as pd
 from fmus.leaf_spring import parabolic_rate
 from fmus.vehicles import van
 
-from .. import figures, report
+from .. import figures, marks, metadata, report
 from ..systems import vehicle_system
 from . import frequency
 from .common import format_table, run_into, sweep
@@ -127,23 +128,56 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     body = {k: v for k, v in axle_points().items()}
     modal = frequency.seed_000(van.vehicle(), freq, {k: van.SEED[f"f_{k}"] for k in freq}, body)
     modal.to_csv(out / "body_frequencies_modes.csv", index=False)
+    metas = {p.stem: metadata.read(p) for p in sorted(out.glob("*.parquet"))}
+    units = report.units_for(metas["drop_test"], drop.columns)
+    sweep_meta = metas.get("swept_sine_5mm", {})
     images = [
         (figures.time_series({"drop": drop}, ["body.FL.mount.z", "body.RL.mount.z", "body.driver.a", "body.rear.a"],
-                             out / "drop_test.png", title="roll-off drop test from 90 mm").name,
+                             out / "drop_test.png", title="roll-off drop test from 90 mm", units=units).name,
          "roll-off drop test: body height and acceleration over the front and rear axle"),
-        (figures.psd(sweeps, ["body.driver.a", "body.rear.a"], out / "swept_sine_psd.png",
+        (figures.psd(sweeps, ["body.driver.a", "body.rear.a"], out / "swept_sine_psd.png", units=units,
+                     marks=marks.frequencies(sweep_meta),
                      title="swept sine 0.5-20 Hz: body acceleration at front / rear axle").name,
-         "swept sine, 5 and 10 mm: PSD of the body acceleration over the front and rear axle"),
-        (figures.criteria_against(speeds[speeds["status"] == "ok"], "speed_kmh", ["middle.rms"],
-                                  out / "rms_vs_speed.png", group="variant",
-                                  title="RMS body acceleration, ISO 8608 class A").name,
-         "RMS body acceleration at the body centre against speed: leaf equivalent vs coil corner"),
+         "swept sine, 5 and 10 mm: PSD of the body acceleration over the front and rear axle (the seed's figure; "
+         f"{figures.psd_caption(sweeps, ['body.driver.a'])}); dashed: W_k; marked: corner estimates"),
     ]
-    report.page(out, "Seed 000: van with leaf-spring equivalent coil springs", images,
-                {"study": "seed 000", "durations_s": {"drop": 9.0, "random": duration or RANDOM_DURATION}},
-                [("Drop test: body natural frequency (FFT)", freqs),
-                 ("Body frequencies from the modes of the linearized van, beside the drop test's FFT", modal),
-                 ("RMS body acceleration against speed", rms)])
+    for axle, signal, road in (("front", "body.driver.a", "road.FL.z"), ("rear", "body.rear.a", "road.RL.z")):
+        if all(road in f for f in sweeps.values()):
+            images.append((figures.response(sweeps, [signal], road, out / f"swept_sine_response_{axle}.png",
+                                            title=f"swept sine: {axle} body acceleration against the road",
+                                            units=units, marks=marks.frequencies(sweep_meta), band=(0.5, 20.0)).name,
+                           f"|H(f)| of the {axle} body acceleration against {road} "
+                           f"({figures.response_frame(sweeps, [signal], road, (0.5, 20.0))[1]})"))
+    images.append((figures.criteria_against(speeds[speeds["status"] == "ok"], "speed_kmh", ["middle.rms"],
+                                            out / "rms_vs_speed.png", group="variant",
+                                            title="RMS body acceleration, ISO 8608 class A",
+                                            units={"middle.rms": "m/s2", "speed_kmh": "km/h"}).name,
+                   "RMS body acceleration at the body centre against speed: leaf equivalent vs coil corner"))
+    header = report.summary(metas["drop_test"])
+    for key in ("system", "road", "duration", "run time"):
+        header.pop(key, None)
+    header = {"source": "seed 000: equivalent coil spring for leaf-spring suspensions of a van "
+                        "(docs/studies/seed_000_van.md)",
+              "runs": f"drop test 9 s on a 90 mm ledge at {DROP_SPEED:g} m/s; swept sine {duration or SWEEP_DURATION:g} s; "
+                      f"class A {duration or RANDOM_DURATION:g} s per speed" + (" (shortened by --duration)" if duration else ""),
+              **header}
+    rms_table = rms.rename(columns={"leaf equivalent": "leaf equivalent [m/s²]", "coil": "coil [m/s²]",
+                                    "speed_kmh": "speed [km/h]", "difference_%": "coil vs leaf [%]"})
+    point_metas = {"leaf equivalent": metas["drop_test"],
+                   "coil": report.with_overrides(metas["drop_test"], coil_variant())}
+    tables = [("Drop test: body natural frequency (FFT), seed values beside ours",
+               freqs.rename(columns={"simulated_Hz": "ours [Hz]", "seed_000_Hz": "seed 000 [Hz]",
+                                     "difference_%": "difference [%]"})),
+              ("Body frequencies from the modes of the linearized van, beside the drop test's FFT", modal),
+              ("RMS body acceleration against speed", rms_table, None,
+               f"Seed 000: the equivalent coil spring differs from the leaf spring by at most -12.06 % (at 60 km/h); "
+               f"here the largest difference is {rms['difference_%'].abs().max():.3g} %.")]
+    if len(point_metas) > 1:
+        tables.append(("Parameters that differ: leaf equivalent vs coil", report.parameter_table(point_metas)))
+    links = [(f"{name} results", out / f"{name}.parquet") for name in metas] + \
+        [("speed sweep criteria (CSV)", out / "speed_sweep" / "criteria.csv")]
+    report.page(out, "Seed 000: van with leaf-spring equivalent coil springs", images, header=header, links=links,
+                tables=tables)
     return "\n\n".join([format_table(freqs, "Roll-off drop test from 90 mm: body natural frequency by FFT"),
                         format_table(modal, "Body frequencies from the modes (linearized) beside the drop test"),
                         format_table(rms, "RMS body acceleration [m/s2] at the body centre, class A")])
