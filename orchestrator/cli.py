@@ -192,8 +192,11 @@ def build_parser():
         sp.set_defaults(fn=fn)
         return sp
 
+    from cosim.modeling import registry
+
     e = command("export", _export, "export component models as FMI 2.0 FMUs (CS and ME)")
-    e.add_argument("models", nargs="*", help="model names (default: all)")
+    e.add_argument("models", nargs="*", metavar="MODEL",
+                   help="model names (default: all); registered: " + ", ".join(registry.names()))
     e.add_argument("-o", "--output", default="build/fmus", help="output folder (default: build/fmus)")
     e.add_argument("--force", action="store_true", help="rebuild even if the FMU is up to date")
     i = command("info", _info, "show an FMU's variables, units and capabilities")

@@ -99,3 +99,12 @@ def test_run_check_rest_names_the_corner_that_does_not_start_at_rest(tmp_path):
     assert "does not start at rest on a flat road (car: der(hub.v) = -7.87" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "bad.parquet").exists()
+
+
+def test_export_help_lists_the_registered_models():
+    from cosim.modeling import registry
+
+    res = cosim("export", "--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())  # argparse wraps the list
+    assert all(name in text for name in registry.names()) and "Tire" in text
