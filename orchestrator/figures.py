@@ -21,7 +21,8 @@ F_BAND = (0.5, 30.0)  # [Hz] ride band of the spectra: body modes to above wheel
 AVERAGES = 8  # Welch averages aimed at (50 % overlap): about 25 % scatter of a PSD estimate, not 100 %
 MIN_SEGMENT = 2.0  # [s] longest segment the band needs: 0.5 Hz resolution reaches F_BAND[0]
 MAX_SEGMENT = 16.0  # [s] finer resolution than 1/16 Hz only costs averages
-MARK_STYLE = {"body": ("tab:blue", ":"), "wheel hop": ("tab:red", ":"), "wheelbase notch": ("0.45", "-.")}
+MARK_STYLE = {"body": ("tab:blue", ":"), "wheel hop": ("tab:red", ":"), "carrier mode": ("tab:purple", ":"),
+              "wheelbase notch": ("0.45", "-.")}
 PRETTY = {"m/s2": "m/s²", "rad/s2": "rad/s²", "kg.m2": "kg·m²", "N.s/m": "N·s/m", "m/s2.s^0.25": "m/s^1.75",
           "rad/s2.s^0.25": "rad/s^1.75", "1": "-", "": "-"}
 
@@ -58,7 +59,7 @@ def _save(fig, path: Path) -> Path:
 
 def _legend(ax, n):
     if n > 1:
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="best", framealpha=0.85)
 
 
 def time_series(frames: dict, columns, path, title="", t_range=None, units=None) -> Path:
@@ -189,7 +190,10 @@ def response_frame(frames: dict, columns, input_column: str, band=F_BAND, pad=4)
 
 
 def _marks(ax, marks: dict | None):
-    shown = sorted((f, label) for label, f in (marks or {}).items() if F_BAND[0] <= f <= F_BAND[1])
+    shown = []
+    for f, label in sorted((f, label) for label, f in (marks or {}).items() if F_BAND[0] <= f <= F_BAND[1]):
+        if not any(abs(f / g - 1) < 0.03 and label.split()[0] == other.split()[0] for g, other in shown):
+            shown.append((f, label))  # a mark within 3 % of one of its kind adds lines, not information
     for i, (f, label) in enumerate(shown):  # by frequency, labels stepped down so neighbours do not overlap
         kind = next((k for k in MARK_STYLE if label.startswith(k)), None)
         color, style = MARK_STYLE.get(kind, ("0.3", "--"))

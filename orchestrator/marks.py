@@ -55,7 +55,8 @@ def _tire_of(meta: dict, corner: str) -> str | None:
 
 
 def corner_modes(meta: dict) -> dict:
-    """corner -> (body, wheel-hop) undamped frequencies [Hz] of each built-in corner on its tire."""
+    """corner -> (body, wheel-hop[, carrier]) undamped frequencies [Hz] of each built-in corner on
+    its tire; a split carrier's second mode is its wheel hop, the third the carrier mode."""
     from fmus.vehicles.modal import natural_frequencies, quarter_car
 
     out = {}
@@ -74,7 +75,7 @@ def corner_modes(meta: dict) -> dict:
             f, _ = natural_frequencies(M, K)
         except Exception:  # a parameter we cannot read: no mark rather than a wrong one
             continue
-        out[corner] = (float(f[0]), float(f[-1]))
+        out[corner] = tuple(float(x) for x in f)
     return out
 
 
@@ -94,14 +95,14 @@ def wheelbase_notches(meta: dict) -> list[float]:
 def frequencies(meta: dict) -> dict:
     """label -> frequency [Hz] to mark on a spectrum; corners with the same values are merged."""
     marks, seen = {}, {}
-    for corner, (body, hop) in corner_modes(meta).items():
-        key = (round(body, 2), round(hop, 2))
+    for corner, modes in corner_modes(meta).items():
+        key = tuple(round(f, 2) for f in modes)
         if key in seen:
             continue
         seen[key] = corner
         where = "" if corner == "car" else f" {corner}"
-        marks[f"body{where}"] = body
-        marks[f"wheel hop{where}"] = hop
+        for name, f in zip(("body", "wheel hop", "carrier mode"), modes):
+            marks[f"{name}{where}"] = f
     for i, f in enumerate(wheelbase_notches(meta)):
         marks[f"wheelbase notch {i + 1}"] = f
     return marks
