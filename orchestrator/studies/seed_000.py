@@ -96,7 +96,8 @@ def swept_sine(out: Path, duration=None, step_size=None):
         for k, v in axle_points().items():
             system.components["body"].parameters[k.split(".", 1)[1]] = v
         frames[f"{amplitude * 1e3:.0f} mm"], _, _ = run_into(system, out, f"swept_sine_{amplitude * 1e3:.0f}mm",
-                                                              ["body.driver.a", "body.rear.a"], step_size)
+                                                              ["body.driver.a", "body.rear.a", "road.FL.z",
+                                                               "road.RL.z"], step_size)
     return frames
 
 
