@@ -34,6 +34,7 @@ def test_every_figure_and_the_report_page(study):
     for name in figures:
         assert (out / name).stat().st_size > 5000, name
     page = (out / "index.html").read_text()
-    assert all(name in page for name in figures) and "fmu_guids" in page
+    assert all(name in page for name in figures) and "quarter_2M.meta.json" in page  # linked, not dumped
+    assert "seed 2M" in page and "ours 3M" in page and "gap explained" in page  # the paper's values beside ours
     for run in ("quarter_2M", "quarter_3M", "full_2M", "full_3M"):
         assert (out / f"{run}.parquet").is_file() and (out / f"{run}.meta.json").is_file()
