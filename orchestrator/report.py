@@ -17,7 +17,7 @@ import pandas as pd
 
 from cosim.errors import CosimError
 
-from . import figures, marks, metadata
+from . import figures, marks, metadata, sweep_store
 
 ISO_CLASSES = "ABCDEFGH"
 SWEPT_SINE = "sine_sweep"
@@ -209,6 +209,18 @@ def parameter_table(metas: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["parameter", "unit", *labels])
 
 
+def with_overrides(meta: dict, overrides: dict) -> dict:
+    """A run's metadata with a sweep point's overrides applied ("comp.var" values, "comp.model")."""
+    out = dict(meta, parameters=dict(meta.get("parameters", {})), models=dict(meta.get("models", {})))
+    for key, value in overrides.items():
+        comp, name = key.split(".", 1)
+        if name == "model":
+            out["models"][comp] = value
+        else:
+            out["parameters"][key] = value
+    return out
+
+
 def seed_comparison(rows, variants, explanation: dict | None = None) -> pd.DataFrame:
     """Seed values beside ours: rows (criterion, unit, seed {variant: value}, ours {variant: value}).
 
@@ -346,8 +358,10 @@ def sweep_report(folder: Path, out: Path) -> Path:
     info = json.loads((folder / "sweep.json").read_text()) if (folder / "sweep.json").is_file() else {}
     swept = info.get("swept", [])
     out.mkdir(parents=True, exist_ok=True)
-    points = {p.stem: json.loads(p.read_text()) for p in sorted((folder / "points").glob("*.json"))}
-    metas = {pid: e.get("meta", {}) for pid, e in points.items() if e.get("status") == "ok"}
+    base = info.get("meta", {})  # the system's metadata; each point is it with the point's overrides
+    overrides = {p["id"]: p.get("overrides", {}) for p in info.get("points", [])}
+    ok_ids = set(table.loc[table["status"] == "ok", "point"])
+    metas = {pid: with_overrides(base, over) for pid, over in overrides.items() if pid in ok_ids}
     first = next(iter(metas.values()), {})
     units = units_for(first, [f"eval.{c}" for c in table.columns])
     units.update({c: units.get(f"eval.{c}", "") for c in table.columns})
@@ -390,10 +404,12 @@ def sweep_report(folder: Path, out: Path) -> Path:
             images.append((name, f"criteria by {g}: difference from {means.index[0]} in % (mean over the other "
                                  "dimensions), values printed on the bars"))
     frames = {}
-    for _, row in ok.head(figures.MAX_SIGNALS).iterrows():
-        p = folder / "points" / f"{row['point']}.parquet"
-        if p.is_file():
-            frames[label[row["point"]]] = pd.read_parquet(p)
+    shown_points = ok.head(figures.MAX_SIGNALS)
+    signals = sweep_store.read_signals(folder, list(shown_points["point"]))
+    for _, row in shown_points.iterrows():
+        frame = signals[signals["point"] == row["point"]].drop(columns="point")
+        if len(frame):
+            frames[label[row["point"]]] = frame.reset_index(drop=True)
     if frames:
         cols = next(iter(frames.values())).columns
         acc = figures.accelerations(cols)

@@ -146,7 +146,8 @@ def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | No
             "sweep_file": str(sweep.source) if sweep.source else None, "swept": sweep.swept,
             "options": evaluator.options if evaluator else dict(sweep.options), "n_points": len(sweep.points),
             "points": [{"id": p.id, "values": p.values, "overrides": p.overrides} for p in sweep.points],
-            "versions": metadata.versions(), "command": sys.argv[:]}
+            "versions": metadata.versions(), "command": sys.argv[:],
+            "meta": metadata.describe(system)}  # parameters, models, experiment: what the report shows
     if evaluator is not None:
         info["fmus_sha256"] = {n: c["fmu"] for n, c in evaluator.job.components.items()}
         info["models_sha256"] = evaluator.job.models
