@@ -424,6 +424,11 @@ def sweep_report(folder: Path, out: Path) -> Path:
     header = summary(first)
     header.pop("run time", None)
     header.pop("system", None)
+    opts = info.get("options", {}) or {}
+    if opts.get("stop_time"):  # the sweep's own run length and step override the system's
+        header["duration"] = f"{opts['stop_time']:g} s"
+    if opts.get("step_size") and "step, algorithm" in header:
+        header["step, algorithm"] = f"{opts['step_size'] * 1e3:g} ms, " + header["step, algorithm"].split(", ", 1)[-1]
     header = {"system": info.get("system", ""), "swept": ", ".join(swept) or "-",
               "points": f"{len(table)} ({failed} failed)", **header}
     links = [("criteria of every point (CSV)", folder / "criteria.csv"), ("sweep definition", folder / "sweep.json"),
