@@ -69,15 +69,20 @@ def private_fmus(fmu_dir, monkeypatch):
 
 
 def test_bus_modes_from_the_linearized_system_are_seed_001s(tmp_path, private_fmus):
-    """The bus parameters are fitted to seed 001's five frequencies on the 7-DOF matrices
-    (bench/tune_vehicles.py); the linearized system of FMUs must give them too."""
+    """The bus's unsprung masses and bar diameter are fitted to seed 001's roll and wheel-hop
+    frequencies on the 7-DOF matrices (bench/tune_vehicles.py); the linearized system of FMUs must
+    give them too.  Bounce and pitch of a bus of plausible mass on the seed's leaf rates stay below
+    the seed's (fmus/vehicles/bus.py)."""
     from fmus.vehicles import bus
 
     tables = dict(frequency.seed_001(tmp_path, bus.vehicle(), bus.SEED["modes"],
                                      frequency.corner_keys(bus.parameters())))
     table = next(t for h, t in tables.items() if "without damping" in h)
     assert table["undamped_Hz"].notna().all()
-    assert table["difference_%"].abs().max() < 2.0
+    by_mode = table.set_index("mode")
+    fitted = [m for m in by_mode.index if any(k in m for k in bus.FITTED_MODES)]
+    assert len(fitted) == 3 and by_mode.loc[fitted, "difference_%"].abs().max() < 2.0
+    assert (by_mode.drop(index=fitted)["difference_%"] < 0).all()
     assert (tmp_path / "modes_vs_seed.csv").is_file()
 
 

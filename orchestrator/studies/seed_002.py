@@ -24,11 +24,13 @@ QUARTER_DURATION, FULL_DURATION = 200.0, 100.0  # [s] seed 002 Tables 2 and 3
 VARIANTS = ("2M", "3M")
 # the paper's quarter-car (Table 2) and full-vehicle (Table 3) values, keyed by our criterion: (2M, 3M);
 # its K_ges2 (whole record) beside our K_ges, which is another definition (fmus/evaluation_quarter.py)
-SEED_TABLE2 = {"RMS tire load (dynamic)": (112.50, 93.30), "RMS body acceleration": (0.47, 0.43),
+SEED_QUARTER = {"RMS tire load (dynamic)": (112.50, 93.30), "RMS body acceleration": (0.47, 0.43),
                "K_ges": (8.59, 7.97)}
-SEED_TABLE3 = {"RMS tire load (dynamic, mean of 4)": (702.9, 433.2), "RMS body acceleration": (1.450, 0.963),
+SEED_FULL = {"RMS tire load (dynamic, mean of 4)": (702.9, 433.2), "RMS body acceleration": (1.450, 0.963),
                "RMS pitch acceleration": (2.005, 1.430), "RMS roll acceleration": (4.707, 3.462),
                "K_ges": (34.260, 26.135)}
+# the same quarter-car values in the form the frequency-domain part (studies/frequency.py) reads
+SEED_TABLE2 = {"RMS_fz [N]": SEED_QUARTER["RMS tire load (dynamic)"], "RMS_az [m/s2]": SEED_QUARTER["RMS body acceleration"]}
 
 
 def road(seed=1):
@@ -107,8 +109,7 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     """``duration`` shortens both runs alike (quarter car duration, full vehicle half of it)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    f_images, f_tables, f_meta = frequency.seed_002(out, SPEED, CLASS_D, {
-        "RMS_fz [N]": SEED_TABLE2["RMS tire load (dynamic)"], "RMS_az [m/s2]": SEED_TABLE2["RMS body acceleration"]})
+    f_images, f_tables, f_meta = frequency.seed_002(out, SPEED, CLASS_D, SEED_TABLE2)
     q, qf = quarter(out, duration, step_size)
     f, ff = full(out, duration / 2 if duration else None, step_size)
     q.to_csv(out / "table2_quarter.csv", index=False)
@@ -150,8 +151,8 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
            "change) is what compares; the column 'gap explained' is for a road-level estimate.")
     report.page(out, "Seed 002: split wheel carrier (3M) vs two-mass (2M)", images + f_images, header=header,
                 links=links,
-                tables=[("Quarter car, seed values beside ours", _with_seed(q, SEED_TABLE2, _explain(f_tables)), None, gap),
-                        ("Full vehicle, seed values beside ours", _with_seed(f, SEED_TABLE3), None, gap),
+                tables=[("Quarter car, seed values beside ours", _with_seed(q, SEED_QUARTER, _explain(f_tables)), None, gap),
+                        ("Full vehicle, seed values beside ours", _with_seed(f, SEED_FULL), None, gap),
                         ("Parameters that differ: quarter car", report.parameter_table(qm)),
                         ("Parameters that differ: full vehicle", report.parameter_table(fm)), *f_tables])
     return "\n\n".join([format_table(q, f"Quarter car, class D, 70 km/h, {qf['2M']['time'].iloc[-1]:.0f} s"),
