@@ -310,8 +310,11 @@ def build_parser():
         sp.set_defaults(fn=fn)
         return sp
 
+    from cosim.modeling import registry
+
     e = command("export", _export, "export component models as FMI 2.0 and/or 3.0 FMUs (CS and ME)")
-    e.add_argument("models", nargs="*", help="model names (default: all)")
+    e.add_argument("models", nargs="*", metavar="MODEL",
+                   help="model names (default: all); registered: " + ", ".join(registry.names()))
     e.add_argument("--fmi", default="2", metavar="VERSIONS",
                    help="FMI version(s): 2, 3 or 2,3 (default 2); FMI 3.0 FMUs go to OUTPUT/fmi3/")
     e.add_argument("-o", "--output", default="build/fmus", help="output folder (default: build/fmus)")

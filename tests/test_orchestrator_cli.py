@@ -58,9 +58,9 @@ def test_report_of_a_run_makes_pngs_and_one_html_page(run_dir):
     out, _ = run_dir
     res = cosim("report", out / "r.parquet", "-o", out / "rep")
     assert res.returncode == 0, res.stderr
-    assert {"time_series.png", "psd.png", "index.html"} <= {p.name for p in (out / "rep").iterdir()}
+    assert {"signals.png", "response.png", "response.csv", "index.html"} <= {p.name for p in (out / "rep").iterdir()}
     page = (out / "rep" / "index.html").read_text()
-    assert "time_series.png" in page and "psd.png" in page and "fmu_guids" in page
+    assert "signals.png" in page and "response.png" in page and "r.meta.json" in page and "r.system.toml" in page
 
 
 @pytest.mark.parametrize("args, message", [
@@ -99,3 +99,12 @@ def test_run_check_rest_names_the_corner_that_does_not_start_at_rest(tmp_path):
     assert "does not start at rest on a flat road (car: der(hub.v) = -7.87" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "bad.parquet").exists()
+
+
+def test_export_help_lists_the_registered_models():
+    from cosim.modeling import registry
+
+    res = cosim("export", "--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())  # argparse wraps the list
+    assert all(name in text for name in registry.names()) and "Tire" in text
