@@ -28,11 +28,11 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .sweep_file import SWEEP_KEYS, SweepFileError
+from .toml_input import read_table
 
 RUN_KEYS = SWEEP_KEYS - {"mode", "samples", "seed"}
 OPTIMIZER_KEYS = {"objective", "seed", "popsize", "maxiter", "tol", "penalty", "grid"}
@@ -62,12 +62,7 @@ class Problem:
 
 def read(path: str | Path) -> Problem:
     path = Path(path)
-    if not path.is_file():
-        raise OptimizationFileError(f"{path}: no such optimization file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise OptimizationFileError(f"{path}: not valid TOML: {exc}") from None
+    data = read_table(path, OptimizationFileError, "optimization")
     problem = parse(data, where=str(path))
     problem.source = path
     return problem

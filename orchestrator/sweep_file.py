@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -30,6 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import CosimError
+
+from .toml_input import read_table
 
 
 class SweepFileError(CosimError):
@@ -63,12 +64,7 @@ class Sweep:
 
 def read(path: str | Path) -> Sweep:
     path = Path(path)
-    if not path.is_file():
-        raise SweepFileError(f"{path}: no such sweep file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepFileError(f"{path}: not valid TOML: {exc}") from None
+    data = read_table(path, SweepFileError, "sweep")
     sweep = expand(data, where=str(path))
     sweep.source = path
     return sweep
