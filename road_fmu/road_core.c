@@ -112,24 +112,16 @@ static double last_edge(double u0, double r, int n) {
     return u;
 }
 
-/* In-place inverse DFT x[m] = sum_g X[g] exp(+2 pi i g m / N), N a power of two
- * (iterative radix 2); cs, sn: cos and sin of 2 pi j / N for j < N / 2. */
-static void inverse_fft(double *re, double *im, int N, const double *cs, const double *sn) {
-    int i, j, len, bit;
-    for (i = 1, j = 0; i < N; i++) {
-        for (bit = N >> 1; j & bit; bit >>= 1) j ^= bit;
-        j ^= bit;
-        if (i < j) {
-            double tr = re[i], ti = im[i];
-            re[i] = re[j]; im[i] = im[j];
-            re[j] = tr; im[j] = ti;
-        }
-    }
-    for (len = 2; len <= N; len <<= 1) {
-        int half = len >> 1, stride = N / len, k;
-        for (i = 0; i < N; i += len)
+/* Butterflies of the stages len = first, 2 first, ..., last over [lo, lo + n); tw holds
+ * each stage's twiddles contiguously (see inverse_fft). */
+static void fft_stages(double *re, double *im, int lo, int n, int first, int last, const double *tw) {
+    int i, len;
+    for (len = first; len <= last; len <<= 1) {
+        int half = len >> 1, k;
+        const double *w = tw + 2 * (half - 1);
+        for (i = lo; i < lo + n; i += len)
             for (k = 0; k < half; k++) {
-                double wr = cs[k * stride], wi = sn[k * stride];
+                double wr = w[2 * k], wi = w[2 * k + 1];
                 int a = i + k, b = a + half;
                 double vr = re[b] * wr - im[b] * wi, vi = re[b] * wi + im[b] * wr;
                 re[b] = re[a] - vr; im[b] = im[a] - vi;
@@ -138,21 +130,63 @@ static void inverse_fft(double *re, double *im, int N, const double *cs, const d
     }
 }
 
+/* In-place inverse DFT x[m] = sum_g X[g] exp(+2 pi i g m / N), N a power of two
+ * (iterative radix 2), of a spectrum given in bit-reversed order (X[g] at
+ * bit_reverse(g)): the few harmonics are put there directly, so no permutation pass
+ * over the grid is needed.  tw: for each stage of half-length h, cos and sin of
+ * 2 pi k / (2 h) for k < h, interleaved, at 2 (h - 1): a stage reads its twiddles in
+ * order instead of striding through one table of the largest stage.  The stages up
+ * to FFT_BLOCK points stay inside aligned blocks, so they run block by block in cache
+ * instead of as passes over the whole grid; only the later stages sweep the arrays. */
+#define FFT_BLOCK 4096
+static void inverse_fft(double *re, double *im, int N, const double *tw) {
+    int i, block = N < FFT_BLOCK ? N : FFT_BLOCK;
+    for (i = 0; i < N; i += block) fft_stages(re, im, i, block, 2, block, tw);
+    fft_stages(re, im, 0, N, 2 * block, N, tw);
+}
+
+static long bit_reverse(long g, int N) {
+    long r = 0, bit;
+    for (bit = 1; bit < N; bit <<= 1, g >>= 1) r = (r << 1) | (g & 1);
+    return r;
+}
+
+/* The twiddles of every stage (layout in inverse_fft): the largest stage's cos and sin of
+ * 2 pi j / N, j < N / 2, and every smaller stage a subset of those very values. */
+static void fft_twiddles(int N, double *tw) {
+    int half, k;
+    const double *top = tw + 2 * (N / 2 - 1);
+    for (k = 0; k < N / 2; k++) {
+        tw[2 * (N / 2 - 1) + 2 * k] = cos(2.0 * M_PI * (double)k / N);
+        tw[2 * (N / 2 - 1) + 2 * k + 1] = sin(2.0 * M_PI * (double)k / N);
+    }
+    for (half = 1; half < N / 2; half <<= 1) {
+        int stride = N / (2 * half);
+        double *w = tw + 2 * (half - 1);
+        for (k = 0; k < half; k++) {
+            w[2 * k] = top[2 * k * stride];
+            w[2 * k + 1] = top[2 * k * stride + 1];
+        }
+    }
+}
+
 /* Adds amp cos(2 pi g m / N + phi) to the real part and, when the second amplitude
  * is given, amp2 cos(2 pi g m / N + phi2) to the imaginary part of the inverse DFT. */
 static void add_harmonic(double *re, double *im, int N, long g, double amp, double c, double s, double amp2,
                          double c2, double s2) {
-    /* a cos(theta + phi) = a/2 e^{i phi} e^{i theta} + a/2 e^{-i phi} e^{-i theta} */
-    re[g] += 0.5 * (amp * c - amp2 * s2);
-    im[g] += 0.5 * (amp * s + amp2 * c2);
-    re[N - g] += 0.5 * (amp * c + amp2 * s2);
-    im[N - g] += 0.5 * (amp2 * c2 - amp * s);
+    /* a cos(theta + phi) = a/2 e^{i phi} e^{i theta} + a/2 e^{-i phi} e^{-i theta};
+     * stored in the bit-reversed order inverse_fft takes */
+    long up = bit_reverse(g, N), down = bit_reverse(N - g, N);
+    re[up] += 0.5 * (amp * c - amp2 * s2);
+    im[up] += 0.5 * (amp * s + amp2 * c2);
+    re[down] += 0.5 * (amp * c + amp2 * s2);
+    im[down] += 0.5 * (amp2 * c2 - amp * s);
 }
 
 /* Height, slope and curvature of one track on the grid, from its harmonics: each track
  * is transformed on its own, so it is the same road whatever the other one is. */
 static void synthesize_track(Road *road, int tr, int n, const long *grid, const double *amp, const double *ph_c,
-                             const double *ph_s, double *scratch, const double *cs, const double *sn) {
+                             const double *ph_s, double *scratch, const double *tw) {
     int N = road->n_grid, j;
     double *z = road->gz[tr], *d1 = road->gd1[tr], *d2 = road->gd2[tr];
     memset(z, 0, sizeof(double) * (size_t)N);
@@ -165,14 +199,14 @@ static void synthesize_track(Road *road, int tr, int n, const long *grid, const 
         add_harmonic(z, d1, N, grid[j], amp[j], c, s, amp[j] * k, -s, c);
         add_harmonic(d2, scratch, N, grid[j], amp[j] * k * k, -c, -s, 0.0, 0.0, 0.0);
     }
-    inverse_fft(z, d1, N, cs, sn);
-    inverse_fft(d2, scratch, N, cs, sn);
+    inverse_fft(z, d1, N, tw);
+    inverse_fft(d2, scratch, N, tw);
 }
 
 static int setup_random(Road *road, cosim_values *v, double s0, double w, char *msg, size_t len) {
     double nmin = v->r[VR_band_n_min], nmax = v->r[VR_band_n_max], P = v->r[VR_random_period];
     double step = v->r[VR_random_grid_step];
-    double u0, u1, rlo = 1.0, rhi, *edge, *amp, *ph[4], *cs, *sn, *scratch;
+    double u0, u1, rlo = 1.0, rhi, *edge, *amp, *ph[4], *tw, *scratch;
     long *grid;
     int n = v->i[VR_random_harmonics], j, it, N;
     const char *tracks = v->s[VR_random_tracks];
@@ -208,7 +242,7 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
     road->dx = P / N;
     road->gz[0] = (double *)calloc((size_t)N * 6, sizeof(double));
     /* temporary: harmonics, twiddles and one scratch row, freed before the run */
-    edge = (double *)calloc((size_t)n * 6 + 1 + (size_t)N * 2, sizeof(double));
+    edge = (double *)calloc((size_t)n * 6 + 1 + (size_t)N * 3, sizeof(double));
     grid = (long *)calloc((size_t)n, sizeof(long));
     if (!road->gz[0] || !edge || !grid) {
         free(edge);
@@ -225,9 +259,8 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
     ph[1] = ph[0] + n;
     ph[2] = ph[1] + n;
     ph[3] = ph[2] + n;
-    cs = ph[3] + n;
-    sn = cs + N / 2;
-    scratch = sn + N / 2;
+    tw = ph[3] + n;
+    scratch = tw + 2 * (size_t)N;
 
     /* Bin edges: geometric in n (equal detail per octave) but never narrower than the
      * frequency grid, so every bin holds its own grid frequency. */
@@ -278,12 +311,9 @@ static int setup_random(Road *road, cosim_values *v, double s0, double w, char *
         free(grid);
         return complain(msg, len, "parameter 'random.grid_step' = %g m does not resolve band.n_max", step);
     }
-    for (j = 0; j < N / 2; j++) {
-        cs[j] = cos(2.0 * M_PI * (double)j / N);
-        sn[j] = sin(2.0 * M_PI * (double)j / N);
-    }
-    synthesize_track(road, 0, n, grid, amp, ph[0], ph[1], scratch, cs, sn);
-    synthesize_track(road, 1, n, grid, amp, ph[2], ph[3], scratch, cs, sn);
+    fft_twiddles(N, tw);
+    synthesize_track(road, 0, n, grid, amp, ph[0], ph[1], scratch, tw);
+    synthesize_track(road, 1, n, grid, amp, ph[2], ph[3], scratch, tw);
     free(edge);
     free(grid);
     return 0;

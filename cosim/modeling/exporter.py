@@ -40,7 +40,7 @@ FMI_HEADERS = {
     3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
 }
 FMI_VERSIONS = tuple(ADAPTERS)
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=default")
+CFLAGS = ("-std=c99", "-O3", "-flto", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable", "-fvisibility=hidden")
 # a checking build: memory errors and undefined behaviour reported at the faulting line.  The binary
 # needs the sanitizer runtime loaded first (LD_PRELOAD of libasan into the importing process).
 SANITIZE_CFLAGS = ("-std=c99", "-O1", "-g", "-fPIC", "-shared", "-Wall", "-Wno-unused-variable",

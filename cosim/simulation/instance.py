@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections import deque
 from ctypes import c_void_p, cast
 
-from fmpy import calloc, extract, free
+from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Model,
@@ -56,7 +56,7 @@ class FMI2Instance(FMUInstance):
             raise FMUError(f"component '{name}': the FMU has no {'Co-Simulation' if kind == 'CS' else 'Model Exchange'} "
                            "interface")
         cls = FMU2Slave if kind == "CS" else FMU2Model
-        self.fmu = cls(guid=md.guid, unzipDirectory=unzip_dir or extract(str(path)),
+        self.fmu = cls(guid=md.guid, unzipDirectory=self._unpack(path, unzip_dir),
                        modelIdentifier=interface.modelIdentifier, instanceName=name)
         self._callbacks = self._recording_callbacks()
         self.state = "instantiated"

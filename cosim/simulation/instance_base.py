@@ -8,6 +8,7 @@ import logging
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
+from . import unpacked
 
 _log = logging.getLogger("cosim.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -21,6 +22,17 @@ class FMUInstance:
 
     fmi_version = ""
     prefix = ""  # of the FMI function names in messages: fmi2, fmi3
+
+    _own_dir = None  # an unpacked folder only this instance uses, removed when it is freed
+
+    def _unpack(self, path, unzip_dir=None) -> str:
+        """The folder to load the FMU from: the caller's, the process's shared one, or a private one."""
+        if unzip_dir:
+            return str(unzip_dir)
+        folder, owned = unpacked.for_instance(path, self.md)
+        if owned:
+            self._own_dir = folder
+        return folder
 
     # ------------------------------------------------------------ log and errors
 
@@ -95,3 +107,6 @@ class FMUInstance:
                 pass
         self.fmu.freeInstance()
         self.state = "freed"
+        if self._own_dir:
+            unpacked.remove(self._own_dir)
+            self._own_dir = None

@@ -22,7 +22,6 @@ from ctypes import CDLL, POINTER, Structure, addressof, c_int, c_uint, c_void_p,
 from pathlib import Path
 
 import fmpy
-from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 
@@ -93,7 +92,7 @@ class FMI3Instance(FMUInstance):
             what = "Co-Simulation" if kind == "CS" else "Model Exchange"
             raise FMUError(f"component '{name}': the FMU has no {what} interface")
         cls = FMU3Slave if kind == "CS" else FMU3Model
-        self.fmu = cls(guid=md.guid, unzipDirectory=unzip_dir or extract(str(path)),
+        self.fmu = cls(guid=md.guid, unzipDirectory=self._unpack(path, unzip_dir),
                        modelIdentifier=interface.modelIdentifier, instanceName=name)
         # input value reference -> value reference of the input that is its derivative
         self.input_derivatives = {v.derivative.valueReference: v.valueReference for v in md.modelVariables

@@ -478,7 +478,9 @@ int cr_exit_initialization(cosim_instance *m) {
             return cr_fail(m, "%s: '%s' = %d is outside its allowed range [%d, %d]", INFO.model_name, var->name,
                            m->v.i[k], var->min, var->max);
     }
-    m->extension_ready = 0;
+    /* an extension set up during initialization mode is kept: every parameter set since
+     * then has cleared extension_ready, and setting one up again can be costly (a road
+     * synthesizes its grid) */
     invalidate(m);
     if (ensure_derivatives(m) != CR_OK || ensure_outputs(m) != CR_OK) return CR_ERROR;
     for (k = 0; k < INFO.n_real; k++)
