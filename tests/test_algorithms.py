@@ -207,7 +207,8 @@ def test_compiled_loop_records_integer_and_boolean_outputs_like_the_python_loop(
     assert set(np.unique(fast["tire.contact"])) == {1.0}
 
 
-@pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("jacobi", True)])
+@pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("jacobi", True), ("gauss-seidel", False),
+                                               ("jacobi-simultaneous", True)])
 def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, extrapolate):
     # 10 FMUs with feedthrough between body and corners: the plans the algorithms build
     # (step order, refreshed and end-of-step inputs) reach every branch of the compiled loop
@@ -222,3 +223,37 @@ def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, e
     fast = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record, fast=True)
     assert np.abs(slow["body.heave.a"]).max() > 1e-3  # the road moves the body
     assert np.array_equal(slow.values, fast.values)
+
+
+def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_are_set(fmu_dir):
+    # the compiled loop moves the exchange in one call per slave and level; the values equal
+    # the per-link exchange only if no output is read before an input it depends on is set
+    from cosim.simulation.execution import Execution
+    from cosim.simulation.fastloop.batches import READ, READ_RATES, WRITE, WRITE_RATES, exchange_batches
+    from fmus.vehicles import layout
+    from orchestrator.systems import vehicle_system
+
+    resolved = resolve(vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4}, stop_time=0.01),
+                       fmu_dir)
+    ex = Execution.create(resolved)
+    try:
+        order = ex.order
+        batches = exchange_batches(order, extrapolate=True)
+        for reading, writing in ((READ, WRITE), (READ_RATES, WRITE_RATES)):
+            written, moved = set(), []
+            for b in batches:
+                if b.kind == writing:
+                    written |= {(order[k].dst.name, order[k].dst_name) for k in b.links}
+                elif b.kind == reading:
+                    for k in b.links:
+                        link = order[k]
+                        needs = {(link.src.name, u) for u in link.src.feedthrough.get(link.src_name, ())}
+                        fed = needs & {(l.dst.name, l.dst_name) for l in order}
+                        assert fed <= written, (link.src_name, fed - written)
+                        moved.append(k)
+            assert sorted(moved) == sorted(k for k, l in enumerate(order) if reading == READ or l.src.output_derivatives)
+        # body -> corners -> body -> evaluation: three levels of one get per source and one set per destination
+        values = [b for b in batches if b.kind in (READ, WRITE)]
+        assert len(values) < len(order) and any(ex.slaves[n].feedthrough for n in ex.slaves)
+    finally:
+        ex.free()

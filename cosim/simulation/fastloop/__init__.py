@@ -21,6 +21,7 @@ from ctypes import (
     c_int,
     c_long,
     c_uint,
+    c_ulong,
     c_void_p,
     cast,
     create_string_buffer,
@@ -29,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...errors import ExportError, FMUError, FMUTerminated
+from .batches import exchange_batches
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -73,6 +75,14 @@ class Plan(Structure):
         ("gs_order", POINTER(c_int)), ("gs_start", POINTER(c_int)), ("gs_count", POINTER(c_int)),
         ("gs_links", POINTER(c_int)),
         ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
+        ("n_batches", c_int), ("b_kind", POINTER(c_int)), ("b_slave", POINTER(c_int)),
+        ("b_start", POINTER(c_int)), ("b_count", POINTER(c_int)), ("b_links", POINTER(c_int)),
+        ("b_vr", POINTER(c_uint)), ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
+        ("version", POINTER(c_ulong)), ("rate_version", POINTER(c_ulong)),
+        ("l_seen", POINTER(c_ulong)), ("l_rate_seen", POINTER(c_ulong)),
+        ("l_raw", POINTER(c_double)), ("l_raw_rate", POINTER(c_double)),
+        ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
+        ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_type", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
         ("h", c_double), ("t0", c_double), ("n_steps", c_long), ("every", c_int),
@@ -166,6 +176,26 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         p.gs_start, p.gs_count, p.gs_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
         starts, counts, flat = _slices(slaves, index, plan.into, link_index)
         p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
+    batches = exchange_batches(links, plan.extrapolate, plan.simultaneous)
+    p.n_batches = len(batches)
+    p.b_kind = arr(c_int, [b.kind for b in batches])
+    p.b_slave = arr(c_int, [index[b.slave] for b in batches])
+    starts = [0]
+    for b in batches:
+        starts.append(starts[-1] + len(b.links))
+    p.b_start, p.b_count = arr(c_int, starts[:-1]), arr(c_int, [len(b.links) for b in batches])
+    p.b_links = arr(c_int, [k for b in batches for k in b.links])
+    p.b_vr = arr(c_uint, [vr for b in batches for vr in b.vrs])
+    longest = max([len(b.links) for b in batches] + [len(v) for v in plan.into.values()] + [1])
+    p.buf, p.ones = arr(c_double, [0.0] * longest), arr(c_int, [1] * longest)
+    # nothing is known of the slaves when the loop starts: every first get and set is made
+    p.version, p.rate_version = arr(c_ulong, [1] * len(slaves)), arr(c_ulong, [1] * len(slaves))
+    n_links = len(links)
+    p.l_seen, p.l_rate_seen = arr(c_ulong, [0] * n_links), arr(c_ulong, [0] * n_links)
+    p.l_raw, p.l_raw_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
+    p.l_held, p.l_held_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
+    p.l_holds = arr(c_int, [0] * n_links)
+    p.pick, p.pick_vr = arr(c_int, [0] * longest), arr(c_uint, [0] * longest)
     p.n_probes = len(probes)
     p.p_slave = arr(c_int, [index[pr.component] for pr in probes])
     p.p_vr = arr(c_uint, [pr.vr for pr in probes])

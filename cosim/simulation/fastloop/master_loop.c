@@ -5,6 +5,7 @@
  * arrays. */
 #include <stddef.h>
 #include <stdio.h>
+#include <string.h>
 
 typedef int (*do_step_t)(void *, double, double, int);
 typedef int (*get_real_t)(void *, const unsigned *, size_t, double *);
@@ -39,6 +40,27 @@ typedef struct {
     const int *into_start, *into_count; /* per slave: its slice of into_links */
     const int *into_links;            /* the Real links into each slave, dependency order */
 
+    /* the exchange as batches of one FMI call each (see fastloop/__init__.py) */
+    int n_batches;
+    const int *b_kind;                /* 0 read values, 1 write values, 2 read rates, 3 write rates */
+    const int *b_slave, *b_start, *b_count;
+    const int *b_links;               /* link indices */
+    const unsigned *b_vr;             /* the value reference on b_slave of each */
+    double *buf;                      /* as long as the longest batch */
+    const int *ones;                  /* derivative orders, as long as the longest batch */
+
+    /* Calls that cannot change anything are skipped: a get from a slave nothing was done
+     * to since the same get, a set of the value (bit for bit) the input already holds.  A
+     * slave's version counts the calls that may change its values (sets, steps), its rate
+     * version also the input rates (they change output derivatives only). */
+    unsigned long *version, *rate_version;     /* per slave */
+    unsigned long *l_seen, *l_rate_seen;       /* per link: the source's version at the last get */
+    double *l_raw, *l_raw_rate;                /* per link: what that get returned */
+    double *l_held, *l_held_rate;              /* per link: what the destination input holds */
+    int *l_holds;                              /* bit 0: l_held known, bit 1: l_held_rate known */
+    int *pick;                                 /* scratch, as long as the longest batch */
+    unsigned *pick_vr;
+
     int n_probes;
     const int *p_slave;
     const unsigned *p_vr;
@@ -69,51 +91,101 @@ static int fail(plan *p, int slave, const char *what, double t, int status) {
     return status > 0 ? status : 3;
 }
 
+static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+static void changed(plan *p, int s, int values) {
+    if (values) p->version[s]++;
+    p->rate_version[s]++;
+}
+
 static int read_link(plan *p, int k, double *v, double t) {
-    int s = p->l_src[k], st = p->get_real[s](p->comp[s], &p->l_src_vr[k], 1, v);
-    if (st > 1) return fail(p, s, "fmi2GetReal", t, st);
-    *v = p->l_factor[k] * *v + p->l_offset[k];
+    int s = p->l_src[k];
+    if (p->l_seen[k] != p->version[s]) {
+        int st = p->get_real[s](p->comp[s], &p->l_src_vr[k], 1, &p->l_raw[k]);
+        if (st > 1) return fail(p, s, "fmi2GetReal", t, st);
+        p->l_seen[k] = p->version[s];
+    }
+    *v = p->l_factor[k] * p->l_raw[k] + p->l_offset[k];
     return 0;
 }
 
 static int write_value(plan *p, int k, double v, double t) {
-    int d = p->l_dst[k], st = p->set_real[d](p->comp[d], &p->l_dst_vr[k], 1, &v);
-    return st > 1 ? fail(p, d, "fmi2SetReal", t, st) : 0;
+    int d = p->l_dst[k], st;
+    if ((p->l_holds[k] & 1) && same(p->l_held[k], v)) return 0;
+    if ((st = p->set_real[d](p->comp[d], &p->l_dst_vr[k], 1, &v)) > 1) return fail(p, d, "fmi2SetReal", t, st);
+    p->l_held[k] = v;
+    p->l_holds[k] |= 1;
+    changed(p, d, 1);
+    return 0;
 }
 
 static int write_rate(plan *p, int k, double rate, double t) {
-    int d = p->l_dst[k], st = p->set_rid[d](p->comp[d], &p->l_dst_vr[k], 1, &ORDER1, &rate);
+    int d = p->l_dst[k], st;
     p->l_rate[k] = rate;
-    return st > 1 ? fail(p, d, "fmi2SetRealInputDerivatives", t, st) : 0;
+    if ((p->l_holds[k] & 2) && same(p->l_held_rate[k], rate)) return 0;
+    st = p->set_rid[d](p->comp[d], &p->l_dst_vr[k], 1, &ORDER1, &rate);
+    if (st > 1) return fail(p, d, "fmi2SetRealInputDerivatives", t, st);
+    p->l_held_rate[k] = rate;
+    p->l_holds[k] |= 2;
+    changed(p, d, 0);
+    return 0;
 }
 
+/* The exchange at t: every value, then every rate when extrapolating, in batches of one
+ * FMI call per slave and kind.  A batch reads only outputs whose feedthrough inputs were
+ * written by earlier batches, so every value and rate is the one the per-link exchange of
+ * Execution.exchange moves. */
 static int exchange(plan *p, double t) {
-    int k, rc;
-    if (p->simultaneous) { /* every output read before any input is written */
-        for (k = 0; k < p->n_links; k++)
-            if ((rc = read_link(p, k, &p->l_last[k], t))) return rc;
-        for (k = 0; k < p->n_links; k++)
-            if ((rc = write_value(p, k, p->l_last[k], t))) return rc;
-    }
-    for (k = 0; k < p->n_links; k++) {
-        double v;
-        if (!p->simultaneous) {
-            if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, v, t))) return rc;
-            p->l_last[k] = v;
-        }
-        p->l_rate[k] = 0.0;
-    }
-    /* rates once every value is in place: they go through the state derivatives */
-    for (k = 0; k < p->n_links; k++) {
-        int s = p->l_src[k], d = p->l_dst[k];
-        if (p->extrapolate && p->can_interpolate[d]) {
-            double rate = 0.0;
-            if (p->has_output_derivatives[s]) {
-                int st = p->get_rod[s](p->comp[s], &p->l_src_vr[k], 1, &ORDER1, &rate);
-                if (st > 1) return fail(p, s, "fmi2GetRealOutputDerivatives", t, st);
-                rate *= p->l_factor[k];
+    int b, j, k;
+    for (k = 0; k < p->n_links; k++) p->l_rate[k] = 0.0;
+    for (b = 0; b < p->n_batches; b++) {
+        int s = p->b_slave[b], n = p->b_count[b], st = 0, m = 0, kind = p->b_kind[b];
+        const int *ks = p->b_links + p->b_start[b];
+        const unsigned *vr = p->b_vr + p->b_start[b];
+        double *v = p->buf;
+        if (kind == 0 || kind == 2) { /* gets: only the links whose source changed since */
+            unsigned long now = kind == 0 ? p->version[s] : p->rate_version[s];
+            unsigned long *seen = kind == 0 ? p->l_seen : p->l_rate_seen;
+            double *raw = kind == 0 ? p->l_raw : p->l_raw_rate;
+            for (j = 0; j < n; j++)
+                if (seen[ks[j]] != now) {
+                    p->pick[m] = ks[j];
+                    p->pick_vr[m++] = vr[j];
+                }
+            if (m > 0) {
+                st = kind == 0 ? p->get_real[s](p->comp[s], p->pick_vr, (size_t)m, v)
+                               : p->get_rod[s](p->comp[s], p->pick_vr, (size_t)m, p->ones, v);
+                if (st > 1) return fail(p, s, kind == 0 ? "fmi2GetReal" : "fmi2GetRealOutputDerivatives", t, st);
+                for (j = 0; j < m; j++) {
+                    raw[p->pick[j]] = v[j];
+                    seen[p->pick[j]] = now;
+                }
             }
-            if ((rc = write_rate(p, k, rate, t))) return rc;
+            for (j = 0; j < n; j++) {
+                k = ks[j];
+                if (kind == 0) p->l_last[k] = p->l_factor[k] * p->l_raw[k] + p->l_offset[k];
+                else p->l_rate[k] = p->l_raw_rate[k] * p->l_factor[k];
+            }
+        } else { /* sets: only the values an input does not hold already */
+            int bit = kind == 1 ? 1 : 2;
+            double *held = kind == 1 ? p->l_held : p->l_held_rate;
+            for (j = 0; j < n; j++) {
+                double x = kind == 1 ? p->l_last[ks[j]] : p->l_rate[ks[j]];
+                k = ks[j];
+                if ((p->l_holds[k] & bit) && same(held[k], x)) continue;
+                p->pick[m] = k;
+                p->pick_vr[m] = vr[j];
+                v[m++] = x;
+            }
+            if (m == 0) continue;
+            st = kind == 1 ? p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, v)
+                           : p->set_rid[s](p->comp[s], p->pick_vr, (size_t)m, p->ones, v);
+            if (st > 1) return fail(p, s, kind == 1 ? "fmi2SetReal" : "fmi2SetRealInputDerivatives", t, st);
+            for (j = 0; j < m; j++) {
+                held[p->pick[j]] = v[j];
+                p->l_holds[p->pick[j]] |= bit;
+            }
+            changed(p, s, kind == 1);
         }
     }
     return 0;
@@ -138,7 +210,31 @@ static int sample(plan *p, long row, double t) {
 
 static int step_slave(plan *p, int s, double t, double h) {
     int st = p->do_step[s](p->comp[s], t, h, 1);
+    changed(p, s, 1);
     return st > 1 ? fail(p, s, "fmi2DoStep", t, st) : 0;
+}
+
+/* A slave's inputs at the end of its step, for outputs with feedthrough: one set call. */
+static int inputs_at_end(plan *p, int s, double h, double t) {
+    int j, m = 0, st;
+    for (j = 0; j < p->into_count[s]; j++) {
+        int k = p->into_links[p->into_start[s] + j];
+        double x;
+        if (p->l_rate[k] == 0.0) continue;
+        x = p->l_last[k] + p->l_rate[k] * h;
+        if ((p->l_holds[k] & 1) && same(p->l_held[k], x)) continue;
+        p->pick[m] = k;
+        p->pick_vr[m] = p->l_dst_vr[k];
+        p->buf[m++] = x;
+    }
+    if (m == 0) return 0;
+    if ((st = p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, p->buf)) > 1) return fail(p, s, "fmi2SetReal", t, st);
+    for (j = 0; j < m; j++) {
+        p->l_held[p->pick[j]] = p->buf[j];
+        p->l_holds[p->pick[j]] |= 1;
+    }
+    changed(p, s, 1);
+    return 0;
 }
 
 static int gauss_seidel(plan *p, long n, double t) {
@@ -164,11 +260,7 @@ static int gauss_seidel(plan *p, long n, double t) {
         }
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
-        if (p->extrapolate) /* its inputs at the end of the step, for outputs with feedthrough */
-            for (j = 0; j < p->into_count[s]; j++) {
-                k = p->into_links[p->into_start[s] + j];
-                if (p->l_rate[k] != 0.0 && (rc = write_value(p, k, p->l_last[k] + p->l_rate[k] * h, t))) return rc;
-            }
+        if (p->extrapolate && (rc = inputs_at_end(p, s, h, t))) return rc;
     }
     return 0;
 }
