@@ -96,3 +96,29 @@ def test_discrete_state_without_update_is_refused():
     m.discrete("d", output=True)
     with pytest.raises(DeclarationError, match=r"discrete state 'd' has no update equation"):
         m.check()
+
+
+def test_step_constants_follow_the_step_size_and_the_parameters(lowpass_fmu):
+    # exp(-h/tau) is computed once per step size and parameter set, not every step: a new
+    # step size, a reset with another tau and a restored FMU state must each give the
+    # exact step response again
+    inst = Instance(lowpass_fmu, "CS").start()
+    inst.set("u", 1.0)
+    inst.fmu.doStep(0.0, 1e-3)
+    inst.fmu.doStep(1e-3, 4e-3)  # another h: 1 - e^{-h1/tau} e^{-h2/tau}
+    assert inst.get("y") == pytest.approx(1 - math.exp(-5e-3 / TAU), rel=1e-12)
+    saved = inst.fmu.getFMUstate()
+    inst.fmu.doStep(5e-3, 5e-3)
+    inst.fmu.setFMUstate(saved)
+    inst.fmu.doStep(5e-3, 5e-3)
+    assert inst.get("y") == pytest.approx(1 - math.exp(-10e-3 / TAU), rel=1e-12)
+    inst.fmu.freeFMUstate(saved)
+    inst.fmu.reset()
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    inst.set("tau", 2 * TAU)
+    inst.fmu.exitInitializationMode()
+    inst.set("u", 1.0)
+    inst.fmu.doStep(0.0, 1e-3)
+    assert inst.get("y") == pytest.approx(1 - math.exp(-1e-3 / (2 * TAU)), rel=1e-12)
+    inst.free()

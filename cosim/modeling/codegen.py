@@ -104,6 +104,44 @@ class CodeWriter:
             lines.append(f"    {lvalue} = {wrap.format(self.printer.doprint(e))};")
         return lines
 
+    def _discrete_update(self) -> str:
+        """cosim_discrete_update, its subexpressions of parameters and the step size alone (a
+        filter's coefficients) computed once per parameter set and step size, not every step:
+        the same expressions as inline, so the same numbers."""
+        lay = self.lay
+        signature = "void cosim_discrete_update(cosim_values *values, double h_step, double *next)"
+        targets = [(f"next[{k}]", d.expr, "{}") for k, d in enumerate(lay.discrete_states)]
+        self.n_step_constants = 0
+        if not targets:
+            return signature + " {\n    (void)values;\n    (void)h_step;\n    (void)next;\n}\n"
+        exprs = [e for _, e, _ in targets]
+        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("cse_"), order="none")
+        fixed = {lay.model.step} | {sym for sym, slot in self.symbols.items() if slot.kind in ("parameter", "calculated")}
+        constant = []
+        for sym, sub in replacements:
+            if sub.free_symbols <= fixed:
+                fixed.add(sym)
+                constant.append((sym, sub))
+        lines = self._loads(exprs)
+        if constant:
+            self.n_step_constants = len(constant)
+            lines += ["    double *c = values->step_constants;",
+                      "    if (!values->step_constants_valid || values->step_constants_h != h_step) {"]
+            for j, (sym, sub) in enumerate(constant):
+                lines.append(f"        const double {sym} = {self.printer.doprint(sub)};")
+                lines.append(f"        c[{j}] = {sym};")
+            lines += ["        values->step_constants_h = h_step;", "        values->step_constants_valid = 1;", "    }"]
+        kept = {sym: j for j, (sym, _) in enumerate(constant)}
+        for sym, sub in replacements:
+            if sym in kept:
+                lines.append(f"    const double {sym} = c[{kept[sym]}];")
+            else:
+                lines.append(f"    const double {sym} = {self.printer.doprint(sub)};")
+        for (lvalue, _, wrap), e in zip(targets, reduced):
+            lines.append(f"    {lvalue} = {wrap.format(self.printer.doprint(e))};")
+        lines.append("    (void)h_step;")
+        return signature + " {\n" + "\n".join(lines) + "\n}\n"
+
     def _function(self, signature, targets) -> str:
         return signature + " {\n" + "\n".join(self._body(targets)) + "\n}\n"
 
@@ -136,6 +174,7 @@ class CodeWriter:
         for fn in model.c_functions.values():
             args = ", ".join(["cosim_values *v"] + ["double"] * fn.nargs)
             parts.append(f"double {fn.name}({args});")
+        discrete = self._discrete_update()
         parts.append(self._tables())
         parts.append(self._function(
             "void cosim_calculate_parameters(cosim_values *values)",
@@ -150,10 +189,7 @@ class CodeWriter:
             "void cosim_event_indicators(cosim_values *values, double *z)",
             [(f"z[{k}]", z, "{}") for k, z in enumerate(lay.event_indicators)]).replace(
                 "    (void)values;", "    (void)values;\n    (void)z;"))
-        parts.append(self._function(
-            "void cosim_discrete_update(cosim_values *values, double h_step, double *next)",
-            [(f"next[{k}]", d.expr, "{}") for k, d in enumerate(lay.discrete_states)]).replace(
-                "    (void)values;", "    (void)values;\n    (void)h_step;\n    (void)next;"))
+        parts.append(discrete)
         parts.append(self._jacobian())
         if not model.c_sources:
             parts.append(
@@ -215,7 +251,7 @@ class CodeWriter:
             f"    {len(lay.inputs)}, input_vr,\n"
             f"    {len(lay.computed)}, computed_vr,\n"
             f"    {len(lay.discrete_states)}, discrete_vr,\n"
-            f"    {len(lay.event_indicators)},\n"
+            f"    {len(lay.event_indicators)}, {self.n_step_constants},\n"
             f"    {lay.solver_method.vr}, {lay.solver_max_step.vr}, {_c_double(lay.jacobian_norm_nominal)}\n"
             "};\n"
         )

@@ -68,6 +68,7 @@ typedef struct {
     const int *discrete_vr;
 
     int n_event_indicators;
+    int n_step_constants;       /* values of the discrete update that depend only on parameters and h */
 
     /* Embedded integrator: value references of the runtime's own parameters. */
     int vr_solver_method;       /* Integer: 1 = RK4 fixed substeps, 2 = Dormand-Prince */
@@ -82,6 +83,11 @@ typedef struct {
     int *b;                     /* all booleans */
     const char **s;             /* all strings */
     void *user;                 /* model-owned data (extensions), NULL if unused */
+    /* the discrete update's step constants, kept while the parameters and the step size stay:
+     * filters' coefficients cost more than the filters */
+    double *step_constants;
+    double step_constants_h;
+    int step_constants_valid;   /* cleared by the runtime whenever parameters may have changed */
 } cosim_values;
 
 extern const cosim_model_info cosim_model;

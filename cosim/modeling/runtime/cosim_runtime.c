@@ -130,6 +130,7 @@ static int ensure_extension(cosim_instance *m) {
     msg[0] = 0;
     cosim_free(&m->v);
     cosim_calculate_parameters(&m->v);
+    m->v.step_constants_valid = 0;
     if (cosim_initialize(&m->v, m->resources, msg, sizeof msg) != 0)
         return cr_fail(m, "%s: initialization failed: %s", INFO.model_name, msg);
     m->extension_ready = 1;
@@ -358,6 +359,7 @@ static void load_start_values(cosim_instance *m) {
     m->v.time = 0.0;
     m->h_adaptive = 0.0;
     m->extension_ready = 0;
+    m->v.step_constants_valid = 0;
     invalidate(m);
 }
 
@@ -401,10 +403,11 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     n_work = 10 * (INFO.n_states > 0 ? INFO.n_states : 1);
     m->work = (double *)alloc(m, n_work, sizeof(double));
     m->next = (double *)alloc(m, INFO.n_discrete, sizeof(double));
+    m->v.step_constants = (double *)alloc(m, INFO.n_step_constants, sizeof(double));
     m->rod = (double *)alloc(m, INFO.n_states + INFO.n_computed, sizeof(double));
     m->rod_seed = (double *)alloc(m, INFO.n_states + INFO.n_inputs + 1, sizeof(double));
     if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du ||
-        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod) {
+        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants) {
         cr_fail(m, "%s: out of memory", fn);
         return NULL;
     }
@@ -445,6 +448,7 @@ void cr_free_instance(cosim_instance *m) {
     release(m, m->role_index);
     release(m, m->work);
     release(m, m->next);
+    release(m, m->v.step_constants);
     release(m, m->rod);
     release(m, m->rod_seed);
     release(m, m->instance_name);
@@ -643,6 +647,7 @@ int cr_set_state(cosim_instance *m, const char *fn, void *state) {
     memcpy(m->du, s->du, sizeof(double) * INFO.n_inputs);
     memcpy(m->v.i, s->i, sizeof(int) * INFO.n_int);
     memcpy(m->v.b, s->b, sizeof(int) * INFO.n_bool);
+    m->v.step_constants_valid = 0; /* the state may hold other parameter values */
     invalidate(m);
     return CR_OK;
 }
