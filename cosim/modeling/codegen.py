@@ -46,6 +46,19 @@ class _Printer(C99CodePrinter):
             text = f"(({self._print(c)}) ? ({self._print(e)}) : ({text}))"
         return text
 
+    # Max and Min as the inline functions of the generated file: the libm calls through the
+    # PLT cost more than the comparison.  Nested from the right, as sympy nests fmax.
+    def _print_Max(self, expr):
+        return self._nest("cosim_max", expr.args)
+
+    def _print_Min(self, expr):
+        return self._nest("cosim_min", expr.args)
+
+    def _nest(self, name, args):
+        if len(args) == 1:
+            return self._print(args[0])
+        return f"{name}({self._print(args[0])}, {self._nest(name, args[1:])})"
+
     def _print_BooleanTrue(self, expr):
         return "1"
 
@@ -169,6 +182,11 @@ class CodeWriter:
             "#include <stddef.h>",
             "#include <limits.h>",
             '#include "cosim_model.h"',
+            "",
+            "/* fmax and fmin as glibc computes them (the other argument when one is NaN, the first",
+            " * when equal), inline */",
+            "static inline double cosim_max(double a, double b) { return (a >= b || b != b) ? a : b; }",
+            "static inline double cosim_min(double a, double b) { return (a <= b || b != b) ? a : b; }",
             "",
         ]
         for fn in model.c_functions.values():
