@@ -12,16 +12,21 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
-from cosim.analysis import EXCITATIONS, Linearizer
-from cosim.analysis.modes import modes, table
-from cosim.analysis.road_spectrum import COHERENCES, RoadSpectrum, class_gd_n0
-from cosim.analysis.spectral import spectral
+from cosim.analysis.linear_system import EXCITATIONS
+from cosim.analysis.road_spectrum import COHERENCES
 from cosim.errors import CosimError, SwitchNearWarning
-from cosim.systems import resolve
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from cosim.analysis import Linearizer
+    from cosim.analysis.road_spectrum import RoadSpectrum
+# the analysis modules themselves are imported by the commands that use them: every `cosim`
+# start builds this parser
 
 EXAMPLES = {
     "linearize": "cosim linearize systems/quarter_car.toml -o results/lin.npz",
@@ -42,6 +47,9 @@ class AnalysisInputError(CosimError):
 
 
 def prepared(system_file, parameters, inputs=None, outputs=None) -> Linearizer:
+    from cosim.analysis import Linearizer
+    from cosim.systems import resolve
+
     from . import overrides
     from .run import prepare
 
@@ -73,6 +81,8 @@ def _start(variable):
 
 def road_spectrum(resolved, road_class=None, gd_n0=None, speed=None, waviness=None, coherence=None) -> RoadSpectrum:
     """The road of the command line over the system's road generator over ISO 8608 class C at 20 m/s."""
+    from cosim.analysis.road_spectrum import RoadSpectrum, class_gd_n0
+
     p = road_parameters(resolved) or {}
     if gd_n0 is None and road_class is not None:
         gd_n0 = class_gd_n0(road_class)
@@ -159,6 +169,8 @@ def bode_plot(curves, f, path, title, ylabel, styles=None, phase=True):
 
 
 def bode_frame(curves, f) -> pd.DataFrame:
+    import pandas as pd
+
     data = {"frequency_Hz": f}
     for label, H in curves.items():
         tag = f" [{label}]" if label else ""
@@ -203,6 +215,8 @@ def _linearize(args):
 
 
 def _modes(args):
+    from cosim.analysis.modes import modes, table
+
     with prepared(args.system, args.parameter) as lz:
         lin = lz.linearize(at=args.at)
     found = modes(lin)
@@ -241,6 +255,8 @@ def _bode(args):
 
 
 def _spectral(args):
+    from cosim.analysis.spectral import spectral
+
     if args.road_class is not None and args.gd_n0 is not None:
         raise AnalysisInputError("give --road-class or --gd-n0, not both")
     with prepared(args.system, args.parameter) as lz:

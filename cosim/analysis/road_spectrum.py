@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import k1
 
 from ..errors import CosimError
 
@@ -85,7 +84,11 @@ class RoadSpectrum:
             return np.ones_like(n)
         if self.coherence == "independent":
             return np.zeros_like(n)
+        # imported here: the `cosim` command imports this module's names on every start
+        from scipy.special import k1
+
         x = 2 * np.pi * n * self.track_width
+
         return np.minimum(1.0, x * k1(np.maximum(x, 1e-300)))
 
     def variance(self) -> float:
