@@ -8,8 +8,8 @@
 - length: one full vehicle for 10, 30 and 100 s recording a decimated subset (3 signals
   every 10 ms): wall time linear in the length, peak memory constant.
 
-Costs per step are marginal: the difference between a long and a short run over the
-difference in steps, so instantiation and the road's one-off synthesis are left out (they
+Costs per step are marginal: the difference between a long and a short run (the best of
+two each) over the difference in steps, so instantiation and the road's one-off synthesis are left out (they
 are printed as "fixed").  Every case runs in a fresh process, for its peak memory.  CPU
 times are printed beside wall times: on a shared machine the wall time includes waiting."""
 
@@ -49,11 +49,13 @@ else:  # n copies, each on its own road (another seed)
 resolved = resolve(system)
 record = [f"{'v0_' if vehicles > 1 else ''}{k}" for k in ("body.heave.a", "body.pitch.a", "FL.travel")]
 out = {"fmus": len(resolved.fmus)}
-for label, t_end in (("warm-up", %(h)r), ("short", %(h)r), ("long", stop)):  # warm-up: one-off costs
+# warm-up: one-off costs; then the best of two short and two long runs, as the machine is shared
+for label, t_end in (("warm-up", %(h)r), ("short", %(h)r), ("long", stop), ("short", %(h)r), ("long", stop)):
     w0, c0 = time.perf_counter(), time.process_time()
     simulate(resolved, algorithm=algorithms.make(algorithm, %(h)r, True), record=record, stop_time=t_end,
              output_interval=interval if t_end > %(h)r else None)
-    out[label] = (time.perf_counter() - w0, time.process_time() - c0)
+    cost = (time.perf_counter() - w0, time.process_time() - c0)
+    out[label] = min(out.get(label, cost), cost)
 out["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps(out))
 """ % {"h": H}
@@ -81,7 +83,7 @@ def main() -> None:
         print("\n| vehicles | FMUs | us/step wall | us/step CPU | us/FMU step CPU | fixed [s] |")
         print("|---|---|---|---|---|---|")
         for n in (1, 4, 16):
-            r = run_case(n, 1000, 2.0, args.algorithm)
+            r = run_case(n, 1000, 32.0 / n, args.algorithm)  # about the same number of FMU steps each
             print(f"| {n} | {r['fmus']} | {r['wall_us_step']:.1f} | {r['cpu_us_step']:.1f} | "
                   f"{r['cpu_us_step'] / r['fmus']:.2f} | {r['short'][0]:.2f} |")
     if "harmonics" in args.what:
