@@ -90,7 +90,7 @@ def main() -> None:
         print("\n| road harmonics | us/step wall | us/step CPU | fixed [s] |")
         print("|---|---|---|---|")
         for n in (10, 100, 1000, 10000):
-            r = run_case(1, n, 5.0, args.algorithm)
+            r = run_case(1, n, 30.0, args.algorithm)
             print(f"| {n} | {r['wall_us_step']:.1f} | {r['cpu_us_step']:.1f} | {r['short'][0]:.2f} |")
     if "length" in args.what:
         print("\n| simulated [s] | wall [s] | CPU [s] | us/step CPU | peak memory [MB] |")

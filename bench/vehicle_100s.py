@@ -5,7 +5,8 @@
 Both engines run the same SSP archive with the same step.  Ecos exchanges the Jacobi way
 (all outputs read, then all inputs written, no extrapolation): this engine's
 jacobi-simultaneous without extrapolation is the same algorithm, and the two agree to
-rounding.  The table also gives this engine's default (Gauss-Seidel with extrapolation) and
+rounding: Ecos accumulates its clock step by step, so after 100 s its road is read some
+1e-10 s late (about 1e-8 of the heave acceleration), while this engine's time is t0 + n h.  The table also gives this engine's default (Gauss-Seidel with extrapolation) and
 the same without extrapolation, each as a whole simulate() call (instantiation, the road's
 synthesis and initialization included), and the way a user runs it: `cosim run` on the SSP
 with the default algorithm, from process start to the results file (every output of every
@@ -70,9 +71,9 @@ def main():
                 with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
                     sim.init(parameter_set="initialValues")
                     sim.step(n)
-                    return sim.get_real("body::heave.a")
+                    return sim.get_real("body::heave.a"), sim.get_time()
 
-            heave_ecos, t_ecos, c_ecos = timed(ecos)
+            (heave_ecos, time_ecos), t_ecos, c_ecos = timed(ecos)
             rows.append(("Ecos, same SSP, same step", t_ecos, c_ecos))
         if not args.no_cli:
             out = Path(tmp) / "run.parquet"
@@ -90,7 +91,8 @@ def main():
         print(f"Ecos / this engine, same algorithm: {t_ecos / ours_jacobi:.2f}x (wall); "
               f"Ecos / this engine's default: {t_ecos / ours_default:.2f}x")
         print(f"final body heave acceleration, relative difference: "
-              f"{abs(heave_ours - heave_ecos) / max(abs(heave_ecos), 1e-12):.2e}")
+              f"{abs(heave_ours - heave_ecos) / max(abs(heave_ecos), 1e-12):.2e}; Ecos's clock ends at "
+              f"{time_ecos!r} s, {time_ecos - n * h:.3g} s from {n} x {h:g} s (it adds the step to the time)")
 
 
 if __name__ == "__main__":
