@@ -75,6 +75,9 @@ class Plan(Structure):
         ("gs_order", POINTER(c_int)), ("gs_start", POINTER(c_int)), ("gs_count", POINTER(c_int)),
         ("gs_links", POINTER(c_int)),
         ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
+        ("pre_start", POINTER(c_int)), ("pre_count", POINTER(c_int)), ("g_src", POINTER(c_int)),
+        ("g_start", POINTER(c_int)), ("g_count", POINTER(c_int)), ("g_links", POINTER(c_int)),
+        ("pend", POINTER(c_int)), ("pend_vr", POINTER(c_uint)), ("pend_val", POINTER(c_double)),
         ("n_batches", c_int), ("b_kind", POINTER(c_int)), ("b_slave", POINTER(c_int)),
         ("b_start", POINTER(c_int)), ("b_count", POINTER(c_int)), ("b_links", POINTER(c_int)),
         ("b_vr", POINTER(c_uint)), ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
@@ -176,6 +179,23 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         p.gs_start, p.gs_count, p.gs_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
         starts, counts, flat = _slices(slaves, index, plan.into, link_index)
         p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
+        pre_start, pre_count, g_src, g_start, g_count, g_links = [0] * len(slaves), [0] * len(slaves), [], [], [], []
+        for s in slaves:  # each slave's refresh links by source (the slave itself excluded)
+            groups = {}
+            for link in plan.refresh.get(s.name, []):
+                if link.src is not s:
+                    groups.setdefault(index[link.src.name], []).append(link_index[id(link)])
+            pre_start[index[s.name]], pre_count[index[s.name]] = len(g_src), len(groups)
+            for src, ks in groups.items():
+                g_src.append(src)
+                g_start.append(len(g_links))
+                g_count.append(len(ks))
+                g_links += ks
+        p.pre_start, p.pre_count = arr(c_int, pre_start), arr(c_int, pre_count)
+        p.g_src, p.g_start, p.g_count, p.g_links = (arr(c_int, g_src), arr(c_int, g_start), arr(c_int, g_count),
+                                                    arr(c_int, g_links))
+        widest = max([len(v) for v in plan.refresh.values()] + [1])
+        p.pend, p.pend_vr, p.pend_val = arr(c_int, [0] * widest), arr(c_uint, [0] * widest), arr(c_double, [0.0] * widest)
     batches = exchange_batches(links, plan.extrapolate, plan.simultaneous)
     p.n_batches = len(batches)
     p.b_kind = arr(c_int, [b.kind for b in batches])
@@ -186,7 +206,8 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.b_start, p.b_count = arr(c_int, starts[:-1]), arr(c_int, [len(b.links) for b in batches])
     p.b_links = arr(c_int, [k for b in batches for k in b.links])
     p.b_vr = arr(c_uint, [vr for b in batches for vr in b.vrs])
-    longest = max([len(b.links) for b in batches] + [len(v) for v in plan.into.values()] + [1])
+    longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
+                  + [1])
     p.buf, p.ones = arr(c_double, [0.0] * longest), arr(c_int, [1] * longest)
     # nothing is known of the slaves when the loop starts: every first get and set is made
     p.version, p.rate_version = arr(c_ulong, [1] * len(slaves)), arr(c_ulong, [1] * len(slaves))

@@ -39,6 +39,13 @@ typedef struct {
     const int *gs_links;              /* link indices, dependency order */
     const int *into_start, *into_count; /* per slave: its slice of into_links */
     const int *into_links;            /* the Real links into each slave, dependency order */
+    /* per slave: its refresh links grouped by source, so the values of a source already at
+     * t + h are fetched in one call (nothing sets such a source during the refresh) */
+    const int *pre_start, *pre_count; /* per slave: its slice of groups */
+    const int *g_src, *g_start, *g_count, *g_links;
+    int *pend;                        /* scratch: refresh rates waiting for one set call */
+    unsigned *pend_vr;
+    double *pend_val;
 
     /* the exchange as batches of one FMI call each (see fastloop/__init__.py) */
     int n_batches;
@@ -80,7 +87,6 @@ typedef struct {
     double failed_time;
 } plan;
 
-static const int ORDER1 = 1;
 
 static int fail(plan *p, int slave, const char *what, double t, int status) {
     snprintf(p->message, (size_t)p->message_len, "component '%s': %s at t = %.17g s returned status %d",
@@ -116,18 +122,6 @@ static int write_value(plan *p, int k, double v, double t) {
     p->l_held[k] = v;
     p->l_holds[k] |= 1;
     changed(p, d, 1);
-    return 0;
-}
-
-static int write_rate(plan *p, int k, double rate, double t) {
-    int d = p->l_dst[k], st;
-    p->l_rate[k] = rate;
-    if ((p->l_holds[k] & 2) && same(p->l_held_rate[k], rate)) return 0;
-    st = p->set_rid[d](p->comp[d], &p->l_dst_vr[k], 1, &ORDER1, &rate);
-    if (st > 1) return fail(p, d, "fmi2SetRealInputDerivatives", t, st);
-    p->l_held_rate[k] = rate;
-    p->l_holds[k] |= 2;
-    changed(p, d, 0);
     return 0;
 }
 
@@ -237,27 +231,74 @@ static int inputs_at_end(plan *p, int s, double h, double t) {
     return 0;
 }
 
+/* The values of every source of slave s's refresh that is already at t + h, one get call
+ * per source; read_link then finds them fresh. */
+static int prefetch(plan *p, int s, double t) {
+    int g, j, m, st;
+    for (g = p->pre_start[s]; g < p->pre_start[s] + p->pre_count[s]; g++) {
+        int src = p->g_src[g];
+        if (!p->advanced[src]) continue;
+        for (j = 0, m = 0; j < p->g_count[g]; j++) {
+            int k = p->g_links[p->g_start[g] + j];
+            if (p->l_seen[k] == p->version[src] || (p->l_dst[k] != s && p->advanced[p->l_dst[k]])) continue;
+            p->pick[m] = k;
+            p->pick_vr[m++] = p->l_src_vr[k];
+        }
+        if (m == 0) continue;
+        if ((st = p->get_real[src](p->comp[src], p->pick_vr, (size_t)m, p->buf)) > 1)
+            return fail(p, src, "fmi2GetReal", t, st);
+        for (j = 0; j < m; j++) {
+            p->l_raw[p->pick[j]] = p->buf[j];
+            p->l_seen[p->pick[j]] = p->version[src];
+        }
+    }
+    return 0;
+}
+
+/* The interpolation rates of a refresh, in one set call just before the step: a rate
+ * changes nothing a get returns, only the step and output derivatives. */
+static int set_pending_rates(plan *p, int s, int m, double t) {
+    int j, st;
+    if (m == 0) return 0;
+    if ((st = p->set_rid[s](p->comp[s], p->pend_vr, (size_t)m, p->ones, p->pend_val)) > 1)
+        return fail(p, s, "fmi2SetRealInputDerivatives", t, st);
+    for (j = 0; j < m; j++) {
+        p->l_held_rate[p->pend[j]] = p->pend_val[j];
+        p->l_holds[p->pend[j]] |= 2;
+    }
+    changed(p, s, 0);
+    return 0;
+}
+
 static int gauss_seidel(plan *p, long n, double t) {
     int i, j, k, rc;
     for (i = 0; i < p->n_slaves; i++) p->advanced[i] = 0;
     for (i = 0; i < p->n_slaves; i++) {
-        int s = p->gs_order[i];
+        int s = p->gs_order[i], pending = 0;
         double h = p->step_multiple[s] * p->h;
         if (n % p->step_multiple[s] != 0) continue;
+        if ((rc = prefetch(p, s, t))) return rc;
         for (j = 0; j < p->gs_count[s]; j++) {
             double v;
             k = p->gs_links[p->gs_start[s] + j];
             if (p->l_dst[k] == s && p->extrapolate && p->can_interpolate[s]) {
                 /* a source already at t + h is interpolated to its new value */
                 if (p->advanced[p->l_src[k]]) {
-                    if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, p->l_last[k], t)) ||
-                        (rc = write_rate(p, k, (v - p->l_last[k]) / h, t)))
-                        return rc;
+                    double rate;
+                    if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, p->l_last[k], t))) return rc;
+                    rate = (v - p->l_last[k]) / h;
+                    p->l_rate[k] = rate;
+                    if (!((p->l_holds[k] & 2) && same(p->l_held_rate[k], rate))) {
+                        p->pend[pending] = k;
+                        p->pend_vr[pending] = p->l_dst_vr[k];
+                        p->pend_val[pending++] = rate;
+                    }
                 }
             } else if (p->l_dst[k] == s || !p->advanced[p->l_dst[k]]) {
                 if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, v, t))) return rc;
             }
         }
+        if ((rc = set_pending_rates(p, s, pending, t))) return rc;
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
         if (p->extrapolate && (rc = inputs_at_end(p, s, h, t))) return rc;
