@@ -61,7 +61,7 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
     keys = list(record) if record is not None else default_record(resolved)
     probes = [resolved.port(k) for k in keys]
     n_out = n_steps // every + 1
-    data = np.empty((n_out, len(keys)))
+    data = np.empty((n_out, len(keys)), order="F")  # column major: a DataFrame's layout, so no copy
     ex = execution or Execution.create(resolved, tolerance=getattr(algorithm, "tolerance", None))
     done, now, stop = [0], [t0], None  # rows recorded, time of the step under way, what stopped the run
     try:
@@ -121,7 +121,7 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
         if execution is None:
             ex.free()
     rows = n_out if stop is None else done[0]
-    frame = pd.DataFrame(data[:rows], columns=keys)
+    frame = pd.DataFrame(data[:rows], columns=keys, copy=False)
     frame.insert(0, "time", t0 + np.arange(rows) * every * h)
     if isinstance(stop, FMUTerminated):
         _log.info("%s; results up to t = %.9g s", stop, frame["time"].iloc[-1] if rows else t0)
@@ -138,7 +138,8 @@ def write_results(frame: pd.DataFrame, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".parquet":
-        frame.to_parquet(path, index=False)
+        # dictionary encoding never pays off for sampled signals and triples the writing time
+        frame.to_parquet(path, index=False, use_dictionary=False)
     else:
         frame.to_csv(path, index=False)
     return path

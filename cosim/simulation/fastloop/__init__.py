@@ -29,7 +29,9 @@ from ctypes import (
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ...errors import ExportError, FMUError, FMUTerminated
+import numpy as np
+
+from ...errors import CosimError, ExportError, FMUError, FMUTerminated
 from .batches import exchange_batches
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
@@ -86,10 +88,12 @@ class Plan(Structure):
         ("l_raw", POINTER(c_double)), ("l_raw_rate", POINTER(c_double)),
         ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
         ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
-        ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_type", POINTER(c_int)),
+        ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
+        ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
+        ("pbuf", POINTER(c_double)), ("ibuf", POINTER(c_int)),
         ("h", c_double), ("t0", c_double), ("n_steps", c_long), ("every", c_int),
-        ("out", POINTER(c_double)), ("progress", PROGRESS), ("message", c_char_p), ("message_len", c_int),
+        ("out", POINTER(c_double)), ("out_rows", c_long), ("progress", PROGRESS), ("message", c_char_p), ("message_len", c_int),
         ("rows", c_long), ("failed_slave", c_int), ("failed_status", c_int), ("failed_time", c_double),
     ]
 
@@ -135,7 +139,7 @@ def _slices(slaves, index, lists, link_index):
 
 
 def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progress=None):
-    """Run ``plan`` on the execution in C, filling ``data`` (rows x probes) in place."""
+    """Run ``plan`` on the execution in C, filling ``data`` (rows x probes, column major) in place."""
     lib = _library()
     slaves = list(ex.slaves.values())
     index = {s.name: i for i, s in enumerate(slaves)}
@@ -217,25 +221,31 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.l_held, p.l_held_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
     p.l_holds = arr(c_int, [0] * n_links)
     p.pick, p.pick_vr = arr(c_int, [0] * longest), arr(c_uint, [0] * longest)
-    p.n_probes = len(probes)
-    p.p_slave = arr(c_int, [index[pr.component] for pr in probes])
-    p.p_vr = arr(c_uint, [pr.vr for pr in probes])
+    # the recorded outputs: one get call per slave and type, straight into the columns of data
     types = {"Real": 0, "Integer": 1, "Boolean": 2}
-    p.p_type = arr(c_int, [types[pr.type] for pr in probes])
+    groups: dict[tuple, list] = {}
+    for col, pr in enumerate(probes):
+        groups.setdefault((index[pr.component], types[pr.type]), []).append((pr.vr, col))
+    members = list(groups.values())
+    p.n_probes = len(groups)
+    p.p_slave, p.p_type = arr(c_int, [s for s, _ in groups]), arr(c_int, [ty for _, ty in groups])
+    p.p_count = arr(c_int, [len(m) for m in members])
+    p.p_start = arr(c_int, [sum(len(m) for m in members[:g]) for g in range(len(members))])
+    p.p_vr, p.p_col = arr(c_uint, [vr for m in members for vr, _ in m]), arr(c_int, [c for m in members for _, c in m])
+    widest = max([len(m) for m in members] + [1])
+    p.pbuf, p.ibuf = arr(c_double, [0.0] * widest), arr(c_int, [0] * widest)
     p.get_integer = arr(c_void_p, [_fn(s, "fmi2GetInteger") for s in slaves])
     p.get_boolean = arr(c_void_p, [_fn(s, "fmi2GetBoolean") for s in slaves])
     p.h, p.t0, p.n_steps, p.every = plan.h, t0, n_steps, every
-    out = (c_double * max(1, data.size))()
-    p.out = out
+    if not (data.flags.f_contiguous and data.dtype == np.float64):
+        raise CosimError("the compiled loop records into a column-major float64 array")
+    p.out, p.out_rows = data.ctypes.data_as(POINTER(c_double)), data.shape[0]
     callback = PROGRESS(progress) if progress else PROGRESS()
     p.progress = callback
     message = create_string_buffer(1024)
     p.message, p.message_len = cast(message, c_char_p), 1024
     rc = lib.cosim_run_fixed_step(p)
-    import numpy as np
-
     rows = p.rows if rc != 0 else data.shape[0]
-    data[:rows] = np.ctypeslib.as_array(out)[: rows * data.shape[1]].reshape(rows, data.shape[1])
     if rc != 0:
         slave = slaves[p.failed_slave] if p.failed_slave >= 0 else None
         raise _stop(slave, p.failed_status, p.failed_time, slave.step_multiple * plan.h if slave else 0.0,

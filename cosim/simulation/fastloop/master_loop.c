@@ -68,16 +68,21 @@ typedef struct {
     int *pick;                                 /* scratch, as long as the longest batch */
     unsigned *pick_vr;
 
+    /* recorded outputs, in groups of one get call: a slave and a type (0 Real, 1 Integer,
+     * 2 Boolean), its value references and their columns of out */
     int n_probes;
-    const int *p_slave;
+    const int *p_slave, *p_type, *p_start, *p_count;
     const unsigned *p_vr;
-    const int *p_type;                /* 0 Real, 1 Integer, 2 Boolean */
+    const int *p_col;
     get_int_t *get_integer, *get_boolean;
+    double *pbuf;
+    int *ibuf;
 
     double h, t0;
     long n_steps;
     int every;
-    double *out; /* (n_steps / every + 1) x n_probes, row major */
+    double *out;       /* column major: column j of the results at out + j * out_rows */
+    long out_rows;
     progress_t progress;
     char *message;
     int message_len;
@@ -186,15 +191,17 @@ static int exchange(plan *p, double t) {
 }
 
 static int sample(plan *p, long row, double t) {
-    int j;
-    for (j = 0; j < p->n_probes; j++) {
-        int s = p->p_slave[j], st, iv = 0;
-        double *dst = &p->out[row * p->n_probes + j];
-        if (p->p_type[j] == 0) {
-            st = p->get_real[s](p->comp[s], &p->p_vr[j], 1, dst);
+    int g, j;
+    for (g = 0; g < p->n_probes; g++) {
+        int s = p->p_slave[g], n = p->p_count[g], st;
+        const unsigned *vr = p->p_vr + p->p_start[g];
+        const int *col = p->p_col + p->p_start[g];
+        if (p->p_type[g] == 0) {
+            st = p->get_real[s](p->comp[s], vr, (size_t)n, p->pbuf);
+            for (j = 0; j < n; j++) p->out[col[j] * p->out_rows + row] = p->pbuf[j];
         } else {
-            st = (p->p_type[j] == 1 ? p->get_integer[s] : p->get_boolean[s])(p->comp[s], &p->p_vr[j], 1, &iv);
-            *dst = (double)iv;
+            st = (p->p_type[g] == 1 ? p->get_integer[s] : p->get_boolean[s])(p->comp[s], vr, (size_t)n, p->ibuf);
+            for (j = 0; j < n; j++) p->out[col[j] * p->out_rows + row] = (double)p->ibuf[j];
         }
         if (st > 1) return fail(p, s, "fmi2Get", t, st);
     }
