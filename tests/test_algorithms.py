@@ -229,7 +229,14 @@ def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_
     # the compiled loop moves the exchange in one call per slave and level; the values equal
     # the per-link exchange only if no output is read before an input it depends on is set
     from cosim.simulation.execution import Execution
-    from cosim.simulation.fastloop.batches import READ, READ_RATES, WRITE, WRITE_RATES, exchange_batches
+    from cosim.simulation.fastloop.batches import (
+        READ,
+        READ_RATES,
+        WRITE,
+        WRITE_RATES,
+        exchange_batches,
+        unobserved,
+    )
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
@@ -255,5 +262,20 @@ def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_
         # body -> corners -> body -> evaluation: three levels of one get per source and one set per destination
         values = [b for b in batches if b.kind in (READ, WRITE)]
         assert len(values) < len(order) and any(ex.slaves[n].feedthrough for n in ex.slaves)
+
+        # Gauss-Seidel sets the rates of links from slaves already stepped again before their
+        # destination steps; the exchange leaves out those no output derivative it reads depends on
+        gs = algorithms.make("gauss-seidel", 1e-3, True)
+        gs.prepare(ex)
+        index = {id(l): k for k, l in enumerate(order)}
+        skipped = unobserved(order, {index[id(l)] for l in gs.loop_plan(ex).replaced_rates})
+        read = {(order[j].src.name, u) for j in range(len(order)) if j not in skipped
+                for u in order[j].src.feedthrough.get(order[j].src_name, ())}
+        assert not {(order[k].dst.name, order[k].dst_name) for k in skipped} & read
+        before = {s.name for s in gs.order[:[s.name for s in gs.order].index("eval")]}
+        into_evaluation = {k for k, l in enumerate(order) if l.dst.name == "eval" and l.src.name in before}
+        assert into_evaluation and into_evaluation <= skipped  # its outputs feed nothing
+        rates = [k for b in exchange_batches(order, True, False, skipped) if b.kind == WRITE_RATES for k in b.links]
+        assert not set(rates) & skipped
     finally:
         ex.free()

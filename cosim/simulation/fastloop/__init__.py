@@ -60,6 +60,7 @@ class LoopPlan:
     order: list[str] | None = None
     refresh: dict[str, list] = field(default_factory=dict)
     into: dict[str, list] = field(default_factory=dict)
+    replaced_rates: list = field(default_factory=list)  # links whose exchanged rate the refresh sets again
 
 
 class Plan(Structure):
@@ -200,7 +201,8 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
                                                     arr(c_int, g_links))
         widest = max([len(v) for v in plan.refresh.values()] + [1])
         p.pend, p.pend_vr, p.pend_val = arr(c_int, [0] * widest), arr(c_uint, [0] * widest), arr(c_double, [0.0] * widest)
-    batches = exchange_batches(links, plan.extrapolate, plan.simultaneous)
+    replaced = {link_index[id(link)] for link in plan.replaced_rates}
+    batches = exchange_batches(links, plan.extrapolate, plan.simultaneous, replaced)
     p.n_batches = len(batches)
     p.b_kind = arr(c_int, [b.kind for b in batches])
     p.b_slave = arr(c_int, [index[b.slave] for b in batches])

@@ -50,9 +50,33 @@ def _grouped(kind, ks, order, by_source):
     return list(groups.values())
 
 
-def exchange_batches(order, extrapolate: bool, simultaneous: bool = False) -> list[Batch]:
+def unobserved(order, candidates) -> set[int]:
+    """The links among ``candidates`` whose exchanged rate nothing reads before the algorithm
+    replaces it: a rate is seen only through the output derivatives of its destination's
+    outputs that depend on that input, and those are read only for links that are not
+    skipped themselves."""
+    skip = set(candidates)
+    while True:
+        seen = set()
+        for j, link in enumerate(order):
+            if j in skip:
+                continue
+            for u in link.src.feedthrough.get(link.src_name, ()):
+                seen.add((link.src.name, u))
+        observed = {k for k in skip if (order[k].dst.name, order[k].dst_name) in seen}
+        if not observed:
+            return skip
+        skip -= observed
+
+
+def exchange_batches(order, extrapolate: bool, simultaneous: bool = False, replaced_rates=()) -> list[Batch]:
     """The batches of one exchange: every level's reads then its writes, then, when
-    extrapolating, the rates the same way (only into slaves that take them)."""
+    extrapolating, the rates the same way (only into slaves that take them).
+
+    ``replaced_rates``: links whose rate the algorithm sets again before the destination steps
+    (Gauss-Seidel interpolates from a source already stepped); those nothing reads before are
+    left out, which moves nothing an FMU computes with."""
+    skip = unobserved(order, replaced_rates) if extrapolate else set()
     level = levels(order, simultaneous)
     batches = []
     for lv in range(max(level, default=-1) + 1):
@@ -62,7 +86,7 @@ def exchange_batches(order, extrapolate: bool, simultaneous: bool = False) -> li
         # rates move link by link in dependency order in either exchange
         level = levels(order)
         for lv in range(max(level, default=-1) + 1):
-            ks = [k for k in range(len(order)) if level[k] == lv and order[k].dst.can_interpolate]
+            ks = [k for k in range(len(order)) if level[k] == lv and order[k].dst.can_interpolate and k not in skip]
             # a source without output derivatives passes rate 0: nothing to read
             reads = [k for k in ks if order[k].src.output_derivatives]
             batches += _grouped(READ_RATES, reads, order, True) + _grouped(WRITE_RATES, ks, order, False)
