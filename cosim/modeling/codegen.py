@@ -59,6 +59,26 @@ class _Printer(C99CodePrinter):
             return self._print(args[0])
         return f"{name}({self._print(args[0])}, {self._nest(name, args[1:])})"
 
+    # Small integer powers as products and x**-0.5 as 1/sqrt(x): libm's pow costs tens of
+    # nanoseconds a call, and the evaluation filters square and fourth-power every step.  Not
+    # in code run once (``exact_powers``): the filter coefficients subtract nearly equal terms,
+    # and pow's rounding keeps them as they were designed and tested.
+    exact_powers = False
+
+    def _print_Pow(self, expr):
+        from sympy.printing.precedence import PRECEDENCE
+
+        base, e = expr.base, expr.exp
+        if self.exact_powers:
+            return super()._print_Pow(expr)
+        if e.is_Integer and 2 <= abs(int(e)) <= 4:
+            b = self.parenthesize(base, PRECEDENCE["Atom"])
+            product = {2: f"({b}*{b})", 3: f"({b}*{b}*{b})", 4: f"(({b}*{b})*({b}*{b}))"}[abs(int(e))]
+            return product if e > 0 else f"(1.0/{product})"
+        if e == sp.Rational(-1, 2):
+            return f"(1.0/sqrt({self._print(base)}))"
+        return super()._print_Pow(expr)
+
     def _print_BooleanTrue(self, expr):
         return "1"
 
@@ -140,9 +160,11 @@ class CodeWriter:
             self.n_step_constants = len(constant)
             lines += ["    double *c = values->step_constants;",
                       "    if (!values->step_constants_valid || values->step_constants_h != h_step) {"]
+            self.printer.exact_powers = True
             for j, (sym, sub) in enumerate(constant):
                 lines.append(f"        const double {sym} = {self.printer.doprint(sub)};")
                 lines.append(f"        c[{j}] = {sym};")
+            self.printer.exact_powers = False
             lines += ["        values->step_constants_h = h_step;", "        values->step_constants_valid = 1;", "    }"]
         kept = {sym: j for j, (sym, _) in enumerate(constant)}
         for sym, sub in replacements:
@@ -194,9 +216,11 @@ class CodeWriter:
             parts.append(f"double {fn.name}({args});")
         discrete = self._discrete_update()
         parts.append(self._tables())
+        self.printer.exact_powers = True  # run once per parameter set
         parts.append(self._function(
             "void cosim_calculate_parameters(cosim_values *values)",
             [(f"values->r[{s.vr}]", s.expr, "{}") for s in lay.calculated]))
+        self.printer.exact_powers = False
         parts.append(self._function(
             "void cosim_derivatives(cosim_values *values)",
             [(f"values->r[{d.vr}]", d.expr, "{}") for d in lay.derivatives]))
