@@ -8,7 +8,8 @@ jacobi-simultaneous without extrapolation is the same algorithm, and the two agr
 rounding: Ecos accumulates its clock step by step, so after 100 s its road is read some
 1e-10 s late (about 1e-8 of the heave acceleration), while this engine's time is t0 + n h.  The table also gives this engine's default (Gauss-Seidel with extrapolation) and
 the same without extrapolation, each as a whole simulate() call (instantiation, the road's
-synthesis and initialization included), and the way a user runs it: `cosim run` on the SSP
+synthesis and initialization included; after a one-step run that unpacks the FMUs and loads
+their libraries, which a process does once), and the way a user runs it: `cosim run` on the SSP
 with the default algorithm, from process start to the results file (every output of every
 component at every step, as the CLI records by default).  CPU times are printed beside wall
 times: on a shared machine the wall time includes waiting for a core."""
@@ -52,6 +53,8 @@ def main():
         ssp = write_ssp(system, Path(tmp) / "vehicle.ssp")
         resolved = resolve(load_system(ssp))
         n_fmus = len(resolved.fmus)
+        # what a process does once, whichever run comes first: unpack the FMUs, load the libraries
+        _, warm_up, _ = timed(lambda: simulate(resolved, stop_time=h, record=[probe]))
         for label, name, extrapolate in (("default: Gauss-Seidel + extrapolation", "gauss-seidel", True),
                                          ("Gauss-Seidel, inputs held", "gauss-seidel", False),
                                          ("Jacobi simultaneous (Ecos's algorithm)", "jacobi-simultaneous", False)):
@@ -81,7 +84,8 @@ def main():
             cmd = [str(cosim) if cosim.exists() else "cosim", "run", str(ssp), "-o", str(out)]
             _, wall, _ = timed(lambda: subprocess.run(cmd, check=True, capture_output=True))
             rows.append(("`cosim run vehicle.ssp` (process start to file)", wall, float("nan")))
-    print(f"{n_fmus} FMUs, {n} steps of {h * 1e3:g} ms, road with {args.harmonics} harmonics")
+    print(f"{n_fmus} FMUs, {n} steps of {h * 1e3:g} ms, road with {args.harmonics} harmonics "
+          f"(a one-step warm-up run first: {warm_up:.2f} s)")
     print("| run | wall [s] | CPU [s] | real-time factor | us per FMU step |")
     print("|---|---|---|---|---|")
     for label, wall, cpu in rows:
