@@ -139,6 +139,24 @@ def _slices(slaves, index, lists, link_index):
     return starts, counts, flat
 
 
+def _acting(plan: LoopPlan, slaves) -> dict[str, list]:
+    """The refresh links that do something.  With every slave stepping every base step, which
+    slaves are already at t + h when a slave is refreshed is the same at every step, so the
+    links the loop would pass over (a source not yet stepped under extrapolation, a destination
+    already stepped) are left out once here instead of tested every step."""
+    if any(s.step_multiple != 1 for s in slaves.values()):
+        return plan.refresh
+    acting, advanced = {}, set()
+    for name in plan.order:
+        slave = slaves[name]
+        interpolates = plan.extrapolate and slave.can_interpolate
+        acting[name] = [l for l in plan.refresh.get(name, [])
+                        if (l.src.name in advanced if l.dst is slave and interpolates
+                            else l.dst is slave or l.dst.name not in advanced)]
+        advanced.add(name)
+    return acting
+
+
 def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progress=None):
     """Run ``plan`` on the execution in C, filling ``data`` (rows x probes, column major) in place."""
     lib = _library()
@@ -180,14 +198,15 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.simultaneous = int(plan.simultaneous)
     if plan.order is not None:
         p.gs_order = arr(c_int, [index[name] for name in plan.order])
-        starts, counts, flat = _slices(slaves, index, plan.refresh, link_index)
+        refresh = _acting(plan, ex.slaves)
+        starts, counts, flat = _slices(slaves, index, refresh, link_index)
         p.gs_start, p.gs_count, p.gs_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
         starts, counts, flat = _slices(slaves, index, plan.into, link_index)
         p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
         pre_start, pre_count, g_src, g_start, g_count, g_links = [0] * len(slaves), [0] * len(slaves), [], [], [], []
         for s in slaves:  # each slave's refresh links by source (the slave itself excluded)
             groups = {}
-            for link in plan.refresh.get(s.name, []):
+            for link in refresh.get(s.name, []):
                 if link.src is not s:
                     groups.setdefault(index[link.src.name], []).append(link_index[id(link)])
             pre_start[index[s.name]], pre_count[index[s.name]] = len(g_src), len(groups)
