@@ -14,15 +14,17 @@ tasks is in flight, so the client's memory does not grow with the number of poin
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import sys
 import time
+from collections import deque
 from pathlib import Path
 
 import pandas as pd
 
-from . import metadata, shipping, sweep_store
+from . import metadata, shipping, sweep_faults, sweep_store
 from .progress import Bar
 from .run import EVALUATION, prepare
 from .sweep_file import Sweep
@@ -52,12 +54,16 @@ def record_list(job, blobs, options: dict) -> list[str]:
 
 def start_client(scheduler=None, workers=2):
     """A client of the scheduler at ``scheduler``, else of a new local cluster; (client, cluster)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler, timeout="20s"), None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           host="127.0.0.1", silence_logs=logging.ERROR)
+    # the client runs a point again once when its worker died (orchestrator.sweep_faults); the
+    # scheduler's own retries would let one segfaulting point kill several workers first
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -76,44 +82,76 @@ class Evaluator:
         self.blobs = blobs
         self.options = dict(options)
         self.options["record"] = record_list(self.job, blobs, self.options)
-        # one copy per worker, kept there for every task that names it
-        self.shipment = client.scatter((self.job, blobs), broadcast=True, hash=False)
+        self.ship()
         self.columns = ["time", *self.options["record"]]
+
+    def ship(self) -> None:
+        """One copy of the job per worker, kept there for every task that names it. Shipped again
+        after a worker died: workers that start later fetch it from others, so the copies of the
+        first shipment may all be gone."""
+        self.shipment = self.client.scatter((self.job, self.blobs), broadcast=True, hash=False)
 
     def workers(self) -> int:
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
     def run(self, points, on_result, chunk=None, in_flight=None):
-        """Run ``points`` = [(id, overrides)], calling ``on_result(result)`` as each finishes."""
-        from dask.distributed import as_completed
+        """Run ``points`` = [(id, overrides)], calling ``on_result(result)`` once per point as each
+        finishes. A point whose worker died is run again (orchestrator.sweep_faults)."""
+        import uuid
+        from concurrent.futures import CancelledError
+
+        from dask.distributed import KilledWorker, as_completed
 
         n_workers = self.workers()
         chunk = chunk or chunk_size(len(points), n_workers)
         window = in_flight or 3 * n_workers
         batches = (points[i:i + chunk] for i in range(0, len(points), chunk))
+        again = deque()  # points of lost tasks, one per task, before new batches
         running = as_completed()
         pending = {}
+        tasks = itertools.count()
+        tag = uuid.uuid4().hex
+        dead = set()
 
         def submit():
-            batch = next(batches, None)
-            if batch is not None:
-                future = self.client.submit(run_points, self.shipment, batch, self.options, pure=False)
-                pending[future] = batch
-                running.add(future)
+            batch = [again.popleft()] if again else next(batches, None)
+            if batch is None:
+                return False
+            task = next(tasks)
+            future = self.client.submit(run_points, self.shipment, batch, self.options, (tag, task), pure=False)
+            pending[future] = task, batch
+            running.add(future)
+            return True
 
-        for _ in range(window):
-            submit()
-        for future in running:
-            batch = pending.pop(future)
-            try:
-                results = future.result()
-            except Exception as exc:  # the worker itself died (a crash in native code, killed)
-                results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                            "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
-            del future
-            submit()
-            for result in results:
-                on_result(result)
+        local = getattr(self.client, "cluster", None) is not None  # its nannies log here how workers died
+        with sweep_faults.Deaths() as deaths:
+            retries = sweep_faults.Retries(self.client, tag, deaths, local)
+            while len(pending) < window and submit():
+                pass
+            for future in running:
+                task, batch = pending.pop(future)
+                try:
+                    results = future.result()
+                except KilledWorker as exc:  # the worker died (a crash in native code, killed): find the point
+                    lost, results = retries.lost(task, batch)
+                    again.extend(lost)
+                    address = getattr(exc.last_worker, "address", None)
+                    if address not in dead:  # once per worker, not per task it held
+                        dead.add(address)
+                        self.ship()
+                except CancelledError:  # the shipment it needed was on workers that died
+                    lost, results = retries.requeue(batch)
+                    again.extend(lost)
+                    if self.shipment.status != "finished":
+                        self.ship()
+                except Exception as exc:  # the task itself failed outside a point: its points are recorded
+                    results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                                "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
+                del future
+                while len(pending) < window and submit():
+                    pass
+                for result in results:
+                    on_result(result)
 
 
 def row(point, swept, result) -> dict:

@@ -19,6 +19,7 @@ from cosim.systems import ComponentSpec, ResolvedSystem, System
 from cosim.systems.resolve import _check_parameters, resolve
 
 from .overrides import OverrideError
+from .sweep_faults import TOPIC
 from .shipping import Job, local_value, model_fmu, unpack
 
 EVALUATION = "eval"  # the evaluation component of orchestrator.systems.vehicle_system
@@ -136,13 +137,30 @@ def run_point(base: System, job: Job, blobs, point_id: str, overrides: dict, opt
                 "traceback": traceback.format_exc(), "elapsed_s": time.perf_counter() - t0, "worker": os.getpid()}
 
 
-def run_points(shipment, points: list, options: dict) -> list[dict]:
-    """A task: several points ``[(id, overrides), ...]`` of one job, in order."""
+def run_points(shipment, points: list, options: dict, tag=None) -> list[dict]:
+    """A task: several points ``[(id, overrides), ...]`` of one job, in order. With ``tag`` =
+    (run, task), each point is announced as it starts, so the client knows which point was
+    running if this process dies (orchestrator.sweep_faults)."""
     job, blobs = shipment
     base = _systems.get(job.key)
     if base is None:
         base = _systems[job.key] = unpack(job, blobs)
-    return [run_point(base, job, blobs, pid, over, options) for pid, over in points]
+    worker = _worker() if tag is not None else None
+    results = []
+    for pid, over in points:
+        if worker is not None:
+            worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid()})
+        results.append(run_point(base, job, blobs, pid, over, options))
+    return results
+
+
+def _worker():
+    from distributed import get_worker
+
+    try:
+        return get_worker()
+    except ValueError:  # called outside a Dask worker
+        return None
 
 
 def clear() -> None:

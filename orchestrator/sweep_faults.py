@@ -1,0 +1,134 @@
+"""Points whose worker died while running them: found, run once more, then recorded failed.
+
+A worker announces each point as it starts it (a Dask event, sent without waiting for an
+answer, so a point costs microseconds more). When a task is lost because its worker died
+(Dask's ``KilledWorker``), the last point the task announced was running: that point is charged
+one crash. The task's other points did nothing wrong and run again, one point per task, so a
+second crash can be charged to one point only. A point that crashed ``ATTEMPTS`` times is
+recorded failed with an error naming it, how its worker died and the attempts. A point lost
+``LOSSES`` times in all (queued on workers that others crashed) is recorded failed too, so a
+cluster whose workers keep dying ends the sweep instead of running forever.
+
+The sweep's own local cluster has the scheduler give up on a task at its first worker death
+(``allowed-failures`` 0), so the count here is the whole story: a point that segfaults kills one
+worker per attempt. An external scheduler first retries a task on other workers as often as its
+own ``distributed.scheduler.allowed-failures`` says; the count here then comes on top."""
+
+from __future__ import annotations
+
+import logging
+import re
+import signal
+import time
+
+TOPIC = "cosim-sweep-point"  # the workers' start-of-point events
+ATTEMPTS = 2  # runs of a point whose worker died running it: the first crash is retried once
+LOSSES = 4  # times a point may be lost in all before it is recorded failed
+
+_log = logging.getLogger("cosim.sweep")
+
+
+class Deaths(logging.Handler):
+    """How the worker processes of a cluster whose nannies run in this process ended: pid -> text.
+
+    A worker that dies cannot say why; its nanny sees the exit status and logs it (a local
+    cluster's nannies run in the client process). For an external cluster this stays empty and
+    the error says to look in the worker's log."""
+
+    PATTERN = re.compile(r"Worker process (\d+) (was killed by signal (\d+)|exited with status (-?\d+)"
+                         r"|was killed by unknown signal)")
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.seen: dict[int, str] = {}
+        self._logger = logging.getLogger("distributed.nanny")
+
+    def emit(self, record):
+        match = self.PATTERN.search(record.getMessage())
+        if match is None:
+            return
+        pid, _, number, status = match.groups()
+        if number is not None:
+            try:
+                name = f" ({signal.Signals(int(number)).name})"
+            except ValueError:
+                name = ""
+            self.seen[int(pid)] = f"killed by signal {number}{name}"
+        elif status is not None:
+            self.seen[int(pid)] = f"exited with status {status}"
+        else:
+            self.seen[int(pid)] = "killed by an unknown signal"
+
+    def how(self, pid, wait: float) -> str:
+        """How process ``pid`` ended, waiting up to ``wait`` s for its nanny to notice."""
+        deadline = time.monotonic() + wait
+        while pid not in self.seen and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return self.seen.get(pid, "its process ended; the worker's log says how")
+
+    def __enter__(self):
+        self._logger.addHandler(self)
+        logging.getLogger("distributed.scheduler").addFilter(_handled)
+        return self
+
+    def __exit__(self, *exc):
+        self._logger.removeHandler(self)
+        logging.getLogger("distributed.scheduler").removeFilter(_handled)
+
+
+def _handled(record) -> bool:
+    """False for a local scheduler's lines about what the client handles here (a task lost with
+    its worker, the shipment lost with the last worker holding it): one line per crash says it."""
+    text = record.getMessage()
+    return not ("workers died while trying to run it" in text or "caused the cluster to lose scattered data" in text)
+
+
+class Retries:
+    """The client's account of lost tasks for one ``Evaluator.run`` (``run`` tags its events)."""
+
+    def __init__(self, client, run: str, deaths: Deaths, local: bool):
+        self.client, self.run, self.deaths, self.local = client, run, deaths, local
+        self.crashes: dict[str, int] = {}
+        self.losses: dict[str, int] = {}
+
+    def lost(self, task: int, batch: list) -> tuple[list, list[dict]]:
+        """A task of ``batch`` = [(id, overrides)] whose worker died: (points to run again, one
+        per task; results of points given up)."""
+        started = [msg for _, msg in self.client.get_events(TOPIC)
+                   if isinstance(msg, dict) and msg.get("run") == self.run and msg.get("task") == task]
+        running = started[-1] if started else None
+        again, given_up = [], []
+        for pid, overrides in batch:
+            if running is not None and running["point"] == pid:
+                self.crashes[pid] = self.crashes.get(pid, 0) + 1
+                how = self.deaths.how(running.get("pid"), 2.0 if self.local else 0.0)
+                where = f"worker {running.get('worker', '?')}, pid {running.get('pid', '?')}"
+                if self.crashes[pid] >= ATTEMPTS:
+                    given_up.append(_failed(pid, f"WorkerDied: point {pid}: the worker running it died in each of "
+                                                 f"{self.crashes[pid]} attempts ({how}; last on {where})",
+                                            running.get("pid")))
+                    continue
+                _log.warning("point %s: the worker running it died (%s; %s); running it again, attempt %d of %d",
+                             pid, how, where, self.crashes[pid] + 1, ATTEMPTS)
+            self._again(pid, overrides, again, given_up)
+        return again, given_up
+
+    def requeue(self, batch: list) -> tuple[list, list[dict]]:
+        """A task that never ran (what it needed was lost with a worker): its points run again."""
+        again, given_up = [], []
+        for pid, overrides in batch:
+            self._again(pid, overrides, again, given_up)
+        return again, given_up
+
+    def _again(self, pid, overrides, again, given_up):
+        self.losses[pid] = self.losses.get(pid, 0) + 1
+        if self.losses[pid] >= LOSSES:
+            given_up.append(_failed(pid, f"WorkerDied: point {pid}: lost {self.losses[pid]} times with workers that "
+                                         f"died before it finished (it crashed {self.crashes.get(pid, 0)} of them)",
+                                    None))
+        else:
+            again.append((pid, overrides))
+
+
+def _failed(pid: str, error: str, worker) -> dict:
+    return {"point": pid, "status": "failed", "error": error, "traceback": "", "elapsed_s": 0.0, "worker": worker}

@@ -1,0 +1,140 @@
+"""A tiny hand-written C test FMU ("Faulty", FMI 2.0 Co-Simulation) for sweeps under faults.
+
+Its output y is the time. ``crash_at`` makes the process segfault (a write through a null
+pointer, as a broken native model does) in the step that passes it; ``step_delay`` sleeps that
+many seconds in every step, so a test can act while a point runs. A test fixture, not a model."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+
+MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Faulty" guid="{5f0c2b8e-1d8e-4c1e-9a51-2f8d7c0e4a11}"
+  numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="Faulty" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="y" valueReference="0" causality="output" variability="continuous" initial="exact"
+      description="the time [s]"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="crash_at" valueReference="1" causality="parameter" variability="fixed"
+      description="time [s] after which a step segfaults"><Real start="1e9"/></ScalarVariable>
+    <ScalarVariable name="step_delay" valueReference="2" causality="parameter" variability="fixed"
+      description="wall-clock time slept per step [s]"><Real start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="1" dependencies=""/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+SOURCE = r"""
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include "fmi2Functions.h"
+
+typedef struct { double time, r[3]; } S;
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    S *s = calloc(1, sizeof(S));
+    s->r[1] = 1e9;
+    return s;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1) {
+    ((S *)c)->time = t0;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) {
+    S *s = c;
+    s->time = 0; s->r[1] = 1e9; s->r[2] = 0;
+    return fmi2OK;
+}
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    S *s = c;
+    size_t k;
+    for (k = 0; k < n; k++) v[k] = vr[k] == 0 ? s->time : s->r[vr[k] < 3 ? vr[k] : 0];
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    S *s = c;
+    size_t k;
+    for (k = 0; k < n; k++) if (vr[k] > 0 && vr[k] < 3) s->r[vr[k]] = v[k];
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set) {
+    S *s = c;
+    if (s->r[2] > 0) {
+        struct timespec d = { (time_t)s->r[2], (long)((s->r[2] - (time_t)s->r[2]) * 1e9) };
+        nanosleep(&d, NULL);
+    }
+    if (t + h > s->r[1] + 1e-9) *(volatile int *)0 = 1;  /* the fault under test */
+    s->time = t + h;
+    return fmi2OK;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) { *v = fmi2False; return fmi2OK; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { *v = ((S *)c)->time; return fmi2OK; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { *v = fmi2OK; return fmi2OK; }
+
+#define NOT_PROVIDED(decl) decl { return fmi2Error; }
+NOT_PROVIDED(fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]))
+NOT_PROVIDED(fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]))
+NOT_PROVIDED(fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]))
+NOT_PROVIDED(fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]))
+NOT_PROVIDED(fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]))
+NOT_PROVIDED(fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]))
+NOT_PROVIDED(fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st))
+NOT_PROVIDED(fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n))
+NOT_PROVIDED(fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n))
+NOT_PROVIDED(fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st))
+NOT_PROVIDED(fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+             const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]))
+NOT_PROVIDED(fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+             const fmi2Integer o[], const fmi2Real v[]))
+NOT_PROVIDED(fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+             const fmi2Integer o[], fmi2Real v[]))
+NOT_PROVIDED(fmi2Status fmi2CancelStep(fmi2Component c))
+NOT_PROVIDED(fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v))
+NOT_PROVIDED(fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v))
+"""
+
+
+def build(folder: Path) -> Path:
+    """Faulty.fmu in ``folder`` (skips the test without a C compiler)."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        pytest.skip(f"building the test FMU needs a C compiler ('{cc}')")
+    (folder / "faulty.c").write_text(SOURCE)
+    lib = folder / "Faulty.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(folder / "faulty.c"), "-o", str(lib)], check=True, capture_output=True)
+    fmu = folder / "Faulty.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", MODEL_DESCRIPTION)
+        zf.write(lib, f"binaries/{fmpy.platform}/Faulty{fmpy.sharedLibraryExtension}")
+    return fmu
+
+
+def system_file(folder: Path, fmu: Path, stop_time: float = 0.1, step_size: float = 0.01) -> Path:
+    """A system of the one test FMU (10 steps by default)."""
+    path = folder / "faulty.toml"
+    path.write_text(f"""[experiment]
+stop_time = {stop_time}
+step_size = {step_size}
+[components.f]
+fmu = "{fmu}"
+""")
+    return path
