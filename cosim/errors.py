@@ -55,3 +55,7 @@ class SimulationStopped(FMUError):
     def __init__(self, message: str, results=None, time: float = float("nan")):
         super().__init__(message)
         self.results, self.time = results, time
+
+
+class ResultFileError(CosimError):
+    """A results file (a part of a sweep's dataset) cannot be read: names the file."""

@@ -211,7 +211,8 @@ def _run(args):
 
     output = args.output
     if Path(output).suffix not in (".parquet", ".csv"):
-        raise SystemExit(f"cosim: output '{output}' must end in .parquet or .csv")
+        print(f"cosim: output '{output}' must end in .parquet or .csv", file=sys.stderr)
+        return 2
     if args.check_rest:
         from cosim.simulation.equilibrium import check_at_rest
 
@@ -235,8 +236,9 @@ def _sweep(args):
     from orchestrator import sweep, sweep_file
 
     plan = sweep_file.read(args.sweep)
-    if not Path(args.system).exists():
-        raise SystemExit(f"cosim: {args.system}: no such system file")
+    if not Path(args.system).is_file():  # a user error: one line and exit 2, before a cluster starts
+        print(f"cosim: {args.system}: no such system file", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     table = sweep.run_sweep(args.system, plan, args.output, workers=args.workers, scheduler=args.scheduler,
                             retry_failed=args.retry_failed)

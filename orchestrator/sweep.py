@@ -205,6 +205,7 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     system, source = prepare(system)
+    sweep_store.quarantine(out)  # a damaged part's points are not finished: they run again
     done = sweep_store.finished(out)
     todo = [p for p in sweep.points if p.id not in done or (retry_failed and done[p.id] != "ok")]
     if not todo:
