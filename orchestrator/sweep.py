@@ -142,7 +142,7 @@ class Evaluator:
                 except CancelledError:  # the shipment it needed was on workers that died
                     lost, results = retries.requeue(batch)
                     again.extend(lost)
-                    if self.shipment.status != "finished":
+                    if any(f.status != "finished" for f in self.shipment):  # (job, blobs)
                         self.ship()
                 except Exception as exc:  # the task itself failed outside a point: its points are recorded
                     results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
