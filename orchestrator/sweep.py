@@ -64,7 +64,9 @@ def start_client(scheduler=None, workers=2):
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                host="127.0.0.1", silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    client = Client(cluster)
+    client.register_plugin(sweep_faults.IgnoreInterrupt())
+    return client, cluster
 
 
 def chunk_size(n_points: int, n_workers: int) -> int:

@@ -19,7 +19,10 @@ from __future__ import annotations
 import logging
 import re
 import signal
+import threading
 import time
+
+from distributed.diagnostics.plugin import WorkerPlugin
 
 TOPIC = "cosim-sweep-point"  # the workers' start-of-point events
 ATTEMPTS = 2  # runs of a point whose worker died running it: the first crash is retried once
@@ -81,6 +84,18 @@ def _handled(record) -> bool:
     its worker, the shipment lost with the last worker holding it): one line per crash says it."""
     text = record.getMessage()
     return not ("workers died while trying to run it" in text or "caused the cluster to lose scattered data" in text)
+
+
+class IgnoreInterrupt(WorkerPlugin):
+    """Workers of the sweep's own cluster ignore SIGINT: Ctrl-C in a terminal reaches the whole
+    process group, and the client, not its workers, stops the sweep (it keeps what finished and
+    closes the cluster). Registered on the client, so workers a nanny restarts get it too."""
+
+    name = "cosim-ignore-interrupt"
+
+    def setup(self, worker):
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Retries:

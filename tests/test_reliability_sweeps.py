@@ -138,7 +138,7 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
 def cosim(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env, start_new_session=True)
 
 
 INTERRUPTED = """[sweep]
@@ -149,6 +149,7 @@ mode = "list"
 
 
 def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_only_the_rest(faulty, tmp_path):
+    """`cosim sweep` stopped with Ctrl-C (SIGINT to its process group) once some points finished."""
     n = 20
     (tmp_path / "sweep.toml").write_text(INTERRUPTED.format(delays=", ".join(f"{0.06 + 1e-4 * k:.4f}" for k in range(n))))
     out = tmp_path / "out"
@@ -161,7 +162,7 @@ def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_
             done = int(line.split(": ")[1].split("/")[0])
             break
     assert 0 < done < n, f"no progress line before the end ({done} of {n})"
-    first.send_signal(signal.SIGINT)
+    os.killpg(first.pid, signal.SIGINT)  # Ctrl-C in a terminal: the client and its workers get it
     rest = first.stderr.read()
     first.wait(timeout=60)
     assert first.returncode == 130
