@@ -134,17 +134,14 @@ class Evaluator:
                 task, batch = pending.pop(future)
                 try:
                     results = future.result()
-                except KilledWorker as exc:  # the worker died (a crash in native code, killed): find the point
+                except (KilledWorker, CancelledError) as exc:
+                    # its worker died (a crash in native code, killed), or the shipment it needed was
+                    # lost with the workers that held it: find the point that was running
                     lost, results = retries.lost(task, batch)
                     again.extend(lost)
-                    address = getattr(exc.last_worker, "address", None)
-                    if address not in dead:  # once per worker, not per task it held
-                        dead.add(address)
-                        self.ship()
-                except CancelledError:  # the shipment it needed was on workers that died
-                    lost, results = retries.requeue(batch)
-                    again.extend(lost)
-                    if any(f.status != "finished" for f in self.shipment):  # (job, blobs)
+                    address = getattr(getattr(exc, "last_worker", None), "address", None)
+                    if any(f.status != "finished" for f in self.shipment) or address not in dead:
+                        dead.add(address)  # shipped again once per dead worker, not per task it held
                         self.ship()
                 except Exception as exc:  # the task itself failed outside a point: its points are recorded
                     results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",

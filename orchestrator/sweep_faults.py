@@ -2,7 +2,8 @@
 
 A worker announces each point as it starts it (a Dask event, sent without waiting for an
 answer, so a point costs microseconds more). When a task is lost because its worker died
-(Dask's ``KilledWorker``), the last point the task announced was running: that point is charged
+(Dask's ``KilledWorker``, or the task is cancelled because the job it needed was lost with the
+last workers holding it), the last point the task announced was running: that point is charged
 one crash. The task's other points did nothing wrong and run again, one point per task, so a
 second crash can be charged to one point only. A point that crashed ``ATTEMPTS`` times is
 recorded failed with an error naming it, how its worker died and the attempts. A point lost
@@ -26,7 +27,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 TOPIC = "cosim-sweep-point"  # the workers' start-of-point events
 ATTEMPTS = 2  # runs of a point whose worker died running it: the first crash is retried once
-LOSSES = 4  # times a point may be lost in all before it is recorded failed
+LOSSES = 6  # times a point may be lost in all (a worker died, the shipment was lost) before it is failed
 
 _log = logging.getLogger("cosim.sweep")
 
@@ -107,8 +108,8 @@ class Retries:
         self.losses: dict[str, int] = {}
 
     def lost(self, task: int, batch: list) -> tuple[list, list[dict]]:
-        """A task of ``batch`` = [(id, overrides)] whose worker died: (points to run again, one
-        per task; results of points given up)."""
+        """A task of ``batch`` = [(id, overrides)] lost with its worker: (points to run again, one
+        per task; results of points given up). A task that started no point charges none."""
         started = [msg for _, msg in self.client.get_events(TOPIC)
                    if isinstance(msg, dict) and msg.get("run") == self.run and msg.get("task") == task]
         running = started[-1] if started else None
@@ -125,13 +126,6 @@ class Retries:
                     continue
                 _log.warning("point %s: the worker running it died (%s; %s); running it again, attempt %d of %d",
                              pid, how, where, self.crashes[pid] + 1, ATTEMPTS)
-            self._again(pid, overrides, again, given_up)
-        return again, given_up
-
-    def requeue(self, batch: list) -> tuple[list, list[dict]]:
-        """A task that never ran (what it needed was lost with a worker): its points run again."""
-        again, given_up = [], []
-        for pid, overrides in batch:
             self._again(pid, overrides, again, given_up)
         return again, given_up
 

@@ -101,6 +101,27 @@ def test_a_segfaulting_point_is_retried_once_then_recorded_failed_and_the_others
         assert again.set_index("point").loc[crasher, "status"] == "failed"
 
 
+def test_on_a_scheduler_that_retries_by_itself_the_crashing_point_still_ends_failed_and_the_others_complete(faulty,
+                                                                                                          tmp_path):
+    """An external scheduler keeps its own ``allowed-failures`` (Dask's default, 3): the client's
+    count comes on top, and the sweep still ends with every other point done once."""
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    points = plan(crash=[3], delay=0.002)
+    crasher = points.points[3].id
+    with dask.config.set({"distributed.scheduler.allowed-failures": 3}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None, host="127.0.0.1",
+                         silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
+        table = sweep.run_sweep(faulty, points, tmp_path, client=client, progress=False, chunk=4)
+        crashed = runs(client, crasher)
+    assert sorted(pd.read_csv(tmp_path / "criteria.csv")["point"]) == sorted(p.id for p in points.points)
+    assert_completed(table, [p.id for p in points.points if p.id != crasher])
+    error = table.set_index("point").loc[crasher, "error"]
+    assert error.startswith(f"WorkerDied: point {crasher}: ") and "killed by signal 11 (SIGSEGV)" in error
+    assert crashed >= 2
+
+
 def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_completes(faulty, client, tmp_path,
                                                                                         caplog):
     points = plan(n=6, slow=[2], slow_delay=0.1)  # the slow point takes 10 x 0.1 s
