@@ -128,29 +128,33 @@ class Evaluator:
         local = getattr(self.client, "cluster", None) is not None  # its nannies log here how workers died
         with sweep_faults.Deaths() as deaths:
             retries = sweep_faults.Retries(self.client, tag, deaths, local)
-            while len(pending) < window and submit():
-                pass
-            for future in running:
-                task, batch = pending.pop(future)
-                try:
-                    results = future.result()
-                except (KilledWorker, CancelledError) as exc:
-                    # its worker died (a crash in native code, killed), or the shipment it needed was
-                    # lost with the workers that held it: find the point that was running
-                    lost, results = retries.lost(task, batch)
-                    again.extend(lost)
-                    address = getattr(getattr(exc, "last_worker", None), "address", None)
-                    if any(f.status != "finished" for f in self.shipment) or address not in dead:
-                        dead.add(address)  # shipped again once per dead worker, not per task it held
-                        self.ship()
-                except Exception as exc:  # the task itself failed outside a point: its points are recorded
-                    results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                                "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
-                del future
+            try:
                 while len(pending) < window and submit():
                     pass
-                for result in results:
-                    on_result(result)
+                for future in running:
+                    task, batch = pending.pop(future)
+                    try:
+                        results = future.result()
+                    except (KilledWorker, CancelledError) as exc:
+                        # its worker died (a crash in native code, killed), or the shipment it needed
+                        # was lost with the workers that held it: find the point that was running
+                        lost, results = retries.lost(task, batch)
+                        again.extend(lost)
+                        address = getattr(getattr(exc, "last_worker", None), "address", None)
+                        if any(f.status != "finished" for f in self.shipment) or address not in dead:
+                            dead.add(address)  # shipped again once per dead worker, not per task it held
+                            self.ship()
+                    except Exception as exc:  # the task itself failed outside a point: its points are recorded
+                        results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                                    "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
+                    retries.done(task)
+                    del future
+                    while len(pending) < window and submit():
+                        pass
+                    for result in results:
+                        on_result(result)
+            finally:
+                retries.close()
 
 
 def row(point, swept, result) -> dict:

@@ -1,7 +1,7 @@
 """Points whose worker died while running them: found, run once more, then recorded failed.
 
 A worker announces each point as it starts it (a Dask event, sent without waiting for an
-answer, so a point costs microseconds more). When a task is lost because its worker died
+answer, so a point costs some ten microseconds more); the client listens. When a task is lost because its worker died
 (Dask's ``KilledWorker``, or the task is cancelled because the job it needed was lost with the
 last workers holding it), the last point the task announced was running: that point is charged
 one crash. The task's other points did nothing wrong and run again, one point per task, so a
@@ -100,19 +100,35 @@ class IgnoreInterrupt(WorkerPlugin):
 
 
 class Retries:
-    """The client's account of lost tasks for one ``Evaluator.run`` (``run`` tags its events)."""
+    """The client's account of lost tasks for one ``Evaluator.run`` (``run`` tags its events).
+
+    The client subscribes to the workers' announcements and keeps the last one of each task in
+    flight: the scheduler sends an event to the client before it reports the task lost (both on
+    the client's one stream, in order), and the log the scheduler keeps of a topic is short
+    (1000 events), so a busy cluster could push it out before the client asked."""
 
     def __init__(self, client, run: str, deaths: Deaths, local: bool):
         self.client, self.run, self.deaths, self.local = client, run, deaths, local
         self.crashes: dict[str, int] = {}
         self.losses: dict[str, int] = {}
+        self.started: dict[int, dict] = {}  # task in flight -> the last point it announced
+        client.subscribe_topic(TOPIC, self._announced)
+
+    def _announced(self, event) -> None:  # on the client's event loop
+        msg = event[1]
+        if isinstance(msg, dict) and msg.get("run") == self.run:
+            self.started[msg["task"]] = msg
+
+    def done(self, task: int) -> None:
+        self.started.pop(task, None)
+
+    def close(self) -> None:
+        self.client.unsubscribe_topic(TOPIC)
 
     def lost(self, task: int, batch: list) -> tuple[list, list[dict]]:
         """A task of ``batch`` = [(id, overrides)] lost with its worker: (points to run again, one
         per task; results of points given up). A task that started no point charges none."""
-        started = [msg for _, msg in self.client.get_events(TOPIC)
-                   if isinstance(msg, dict) and msg.get("run") == self.run and msg.get("task") == task]
-        running = started[-1] if started else None
+        running = self.started.pop(task, None)
         again, given_up = [], []
         for pid, overrides in batch:
             if running is not None and running["point"] == pid:

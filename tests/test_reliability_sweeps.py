@@ -92,8 +92,9 @@ def test_a_segfaulting_point_is_retried_once_then_recorded_failed_and_the_others
 
     if chunk == 1:  # --retry-failed runs the failed point again (and it fails again), nothing else
         kept = {p: p.stat().st_mtime_ns for p in sweep_store.parts(tmp_path, "points")}
+        before = {p.id: runs(client, p.id) for p in points.points}
         again = sweep.run_sweep(faulty, points, tmp_path, client=client, progress=False, retry_failed=True)
-        assert runs(client, crasher) == 4 and all(runs(client, p.id) == 1 for p in points.points if p.id != crasher)
+        assert {p.id: runs(client, p.id) for p in points.points} == {**before, crasher: 4}
         assert {p: p.stat().st_mtime_ns for p in kept} == kept
         new = set(sweep_store.parts(tmp_path, "points")) - set(kept)
         assert [list(pd.read_parquet(p)["point"]) for p in new] == [[crasher]]
