@@ -51,6 +51,7 @@ class TimeDomain:
         models = {str(v) for k, v in swaps.items() if k.endswith(".model")}
         values = {v for v in swaps.values() if isinstance(v, str)}
         self.evaluator = Evaluator(system, client, problem.options, models, values)
+        sweep_store.quarantine(out)  # a damaged part's points are evaluated again
         self.writer = sweep_store.Writer(out, self.evaluator.options["record"], flush_seconds=math.inf,
                                          flush_points=10**9)
         done = sweep_store.read_points(out)
