@@ -112,12 +112,14 @@ class Retries:
         self.crashes: dict[str, int] = {}
         self.losses: dict[str, int] = {}
         self.started: dict[int, dict] = {}  # task in flight -> the last point it announced
+        self.latest: dict = {}  # worker process -> the task it announced last
         client.subscribe_topic(TOPIC, self._announced)
 
     def _announced(self, event) -> None:  # on the client's event loop
         msg = event[1]
         if isinstance(msg, dict) and msg.get("run") == self.run:
             self.started[msg["task"]] = msg
+            self.latest[msg.get("pid")] = msg["task"]
 
     def done(self, task: int) -> None:
         self.started.pop(task, None)
@@ -129,6 +131,8 @@ class Retries:
         """A task of ``batch`` = [(id, overrides)] lost with its worker: (points to run again, one
         per task; results of points given up). A task that started no point charges none."""
         running = self.started.pop(task, None)
+        if running is not None and self.latest.get(running.get("pid")) != task:
+            running = None  # its worker went on to another task: this one had finished, its result was lost
         again, given_up = [], []
         for pid, overrides in batch:
             if running is not None and running["point"] == pid:
