@@ -157,6 +157,22 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
     client.wait_for_workers(2, timeout=30)
 
 
+def left_running(pids, timeout: float) -> list[int]:
+    """Those of ``pids`` still running after ``timeout`` s (a zombie has ended: it only waits to be reaped)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        alive = []
+        for pid in pids:
+            try:
+                if psutil.Process(pid).status() != psutil.STATUS_ZOMBIE:
+                    alive.append(pid)
+            except psutil.NoSuchProcess:
+                pass
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(0.1)
+
+
 def cosim(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", *map(str, args)], stdout=subprocess.PIPE,
@@ -190,8 +206,8 @@ def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_
     assert first.returncode == 130
     assert rest.strip().splitlines()[-1] == "cosim: interrupted (a sweep resumes where it stopped when run again)"
     assert "Traceback" not in rest, rest
-    gone, alive = psutil.wait_procs([psutil.Process(p) for p in workers if psutil.pid_exists(p)], timeout=10)
-    assert not alive, f"worker processes left behind: {alive}"
+    assert workers, "the sweep started no worker process"
+    assert not left_running(workers, timeout=10), "worker processes left behind"
     kept = sweep_store.finished(out)
     assert len(kept) >= done and set(kept.values()) == {"ok"}  # what finished was written on the way out
     parts = {p: p.stat().st_mtime_ns for p in sweep_store.parts(out, "points")}
