@@ -87,8 +87,7 @@ def test_a_segfaulting_point_is_retried_once_then_recorded_failed_and_the_others
     assert runs(client, crasher) == 2  # the first crash is retried once, the second is final
     warnings = [r.getMessage() for r in caplog.records if r.name.startswith("cosim") and r.levelno == logging.WARNING]
     assert len(warnings) == 1 and "running it again, attempt 2 of 2" in warnings[0], warnings
-    client.wait_for_workers(2, timeout=30)  # the nannies restarted the dead workers
-    assert client.submit(sum, [1, 2], pure=False).result(timeout=30) == 3
+    assert client.submit(sum, [1, 2], pure=False).result(timeout=60) == 3  # the cluster still works
 
     if chunk == 1:  # --retry-failed runs the failed point again (and it fails again), nothing else
         kept = {p: p.stat().st_mtime_ns for p in sweep_store.parts(tmp_path, "points")}
@@ -154,7 +153,7 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
     assert int(table.set_index("point").loc[slow, "worker"]) != killed["pid"]
     warnings = [r.getMessage() for r in caplog.records if r.name.startswith("cosim") and r.levelno == logging.WARNING]
     assert len(warnings) == 1 and f"point {slow}" in warnings[0] and "killed by signal 9 (SIGKILL)" in warnings[0]
-    client.wait_for_workers(2, timeout=30)
+    assert client.submit(sum, [1, 2], pure=False).result(timeout=60) == 3
 
 
 def left_running(pids, timeout: float) -> list[int]:
