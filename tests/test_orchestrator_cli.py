@@ -75,11 +75,12 @@ def test_report_of_a_run_makes_pngs_and_one_html_page(run_dir):
     (["run", SYSTEM, "-o", "results/x.txt"], "must end in .parquet or .csv"),
     (["report", "no/such/results.parquet"], "not a run's results"),
     (["sweep", SYSTEM, "no/such/sweep.toml"], "no such sweep file"),
+    (["sweep", "no/such/system.toml", ROOT / "systems" / "lev_corner_sweep.toml"], "no such system file"),
     (["study", "lev", "--step", "0.0007", "--duration", "1", "-o", "{tmp}/lev"], "not a whole number"),
 ])
-def test_user_errors_exit_non_zero_with_a_one_line_reason(args, message, tmp_path):
+def test_user_errors_exit_2_with_a_one_line_reason(args, message, tmp_path):
     res = cosim(*[str(a).replace("{tmp}", str(tmp_path)) for a in args])
-    assert res.returncode != 0
+    assert res.returncode == 2
     assert message in res.stderr, res.stderr
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
 
