@@ -157,9 +157,15 @@ def digital_coefficients(section: Section, h):
         B2 = (section.magnitude2(wm) * (A0 * p0 + A1 * p1 + A2 * p2) - B0 * p0 - B1 * p1) / p2
     r0, r1 = mod.sqrt(B0), mod.sqrt(B1)
     W = (r0 + r1) / 2
-    # W^2 + B2 is zero for a pure high-pass in exact arithmetic; rounding may make it -1e-16.
-    # Min and Max unevaluated: sympy cannot order these symbolic terms but tries for seconds
-    root = mod.sqrt(sp.Max(0, W * W + B2, evaluate=False) if mod is sp else max(0.0, W * W + B2))
+    if section.num[1:] == (0.0, 0.0):
+        # a pure high-pass (numerator s^2): W^2 + B2 is zero in exact arithmetic, and its
+        # rounding (+-1e-16, in whatever order the generated C adds it up) would move one of
+        # the two zeros at z = 1 by the square root of that, 1e-8, and low-frequency content
+        # through the filter by 1e-4
+        root = 0.0
+    else:
+        # Min and Max unevaluated: sympy cannot order these symbolic terms but tries for seconds
+        root = mod.sqrt(sp.Max(0, W * W + B2, evaluate=False) if mod is sp else max(0.0, W * W + B2))
     b0 = (W + root) / 2
     return b0, (r0 - r1) / 2, W - b0, a1, a2
 

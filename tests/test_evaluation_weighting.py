@@ -14,8 +14,10 @@ from fmus.evaluation_filters import (
     K_HORIZONTAL,
     K_VERTICAL,
     W_D,
+    W_E,
     W_K,
     analog_magnitude,
+    digital_coefficients,
     digital_magnitude,
     vdi2057_k_law,
 )
@@ -70,3 +72,17 @@ def test_k_weighting_follows_the_vdi2057_laws_within_its_fit_error(sections, ver
     f = 10 ** (np.arange(0, 20) / 10)  # one-third octaves 1-80 Hz, the range of the K laws
     error = db(digital_magnitude(sections, f, 1e-3) / vdi2057_k_law(f, vertical))
     assert np.max(np.abs(error)) < 1.25  # the corners of the piecewise laws cannot be followed by a filter
+
+
+@pytest.mark.parametrize("chain", [W_K, W_D, W_E], ids=["W_k", "W_d", "W_e"])
+def test_the_band_limiting_high_pass_has_both_zeros_exactly_at_dc(chain):
+    # s^2 in the analog numerator: the digital numerator is b0 (1 - z^-1)^2, for the symbolic
+    # step the FMU is generated from as for a number, so no rounding moves a zero off z = 1
+    import sympy as sp
+
+    h = sp.Symbol("h", positive=True)
+    b0, b1, b2, _, _ = digital_coefficients(chain[0], h)
+    assert sp.simplify(b0 - b2) == 0 and sp.simplify(b1 + 2 * b0) == 0
+    for step in (1e-3, 2e-3, 5e-3):
+        b0, b1, b2, _, _ = digital_coefficients(chain[0], step)
+        assert b0 == b2 and b1 == -2 * b0
