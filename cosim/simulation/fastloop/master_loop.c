@@ -277,13 +277,16 @@ static int set_pending_rates(plan *p, int s, int m, double t) {
     return 0;
 }
 
+/* Slave s steps at base step n (multirate: every step_multiple-th). */
+static int due(const plan *p, int s, long n) { return p->step_multiple[s] == 1 || n % p->step_multiple[s] == 0; }
+
 static int gauss_seidel(plan *p, long n, double t) {
     int i, j, k, rc;
     for (i = 0; i < p->n_slaves; i++) p->advanced[i] = 0;
     for (i = 0; i < p->n_slaves; i++) {
         int s = p->gs_order[i], pending = 0;
         double h = p->step_multiple[s] * p->h;
-        if (n % p->step_multiple[s] != 0) continue;
+        if (!due(p, s, n)) continue;
         if ((rc = prefetch(p, s, t))) return rc;
         for (j = 0; j < p->gs_count[s]; j++) {
             double v;
@@ -314,22 +317,29 @@ static int gauss_seidel(plan *p, long n, double t) {
 }
 
 int cosim_run_fixed_step(plan *p) {
-    long n, report = p->n_steps / 100 > 0 ? p->n_steps / 100 : 1;
+    /* counters, not n % every: an integer division per step costs as much as a small FMU call */
+    long n, report = p->n_steps / 100 > 0 ? p->n_steps / 100 : 1, until_sample = 0, until_report = 0, row = 0;
     int s, rc;
     p->rows = 0;
     p->failed_slave = -1;
     for (n = 0; n <= p->n_steps; n++) {
         double t = p->t0 + n * p->h;
         if ((rc = exchange(p, t))) return rc;
-        if (n % p->every == 0 && (rc = sample(p, n / p->every, t))) return rc;
+        if (until_sample-- == 0) {
+            if ((rc = sample(p, row++, t))) return rc;
+            until_sample = p->every - 1;
+        }
         if (n == p->n_steps) break;
         if (p->gauss_seidel) {
             if ((rc = gauss_seidel(p, n, t))) return rc;
         } else {
             for (s = 0; s < p->n_slaves; s++)
-                if (n % p->step_multiple[s] == 0 && (rc = step_slave(p, s, t, p->step_multiple[s] * p->h))) return rc;
+                if (due(p, s, n) && (rc = step_slave(p, s, t, p->step_multiple[s] * p->h))) return rc;
         }
-        if (p->progress && n % report == 0) p->progress((double)n / p->n_steps);
+        if (until_report-- == 0) {
+            if (p->progress) p->progress((double)n / p->n_steps);
+            until_report = report - 1;
+        }
     }
     return 0;
 }
