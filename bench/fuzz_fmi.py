@@ -20,14 +20,10 @@ invariant broke."""
 
 from __future__ import annotations
 
-import argparse
 import ctypes
-import faulthandler
-import json
 import math
 import struct
 import sys
-import time
 from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 
 from fmpy import calloc, extract, free, read_model_description
@@ -39,25 +35,15 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from hypothesis import HealthCheck, settings
+from fuzz_support import ERROR, OK, Broken, CheckedCalls, Stats, Variables, main
+from fuzz_support import array as _array
 from hypothesis import strategies as st
-from hypothesis.stateful import (
-    RuleBasedStateMachine,
-    initialize,
-    invariant,
-    precondition,
-    rule,
-)
+from hypothesis.stateful import initialize, precondition, rule
 
-OK, WARNING, DISCARD, ERROR, FATAL, PENDING = 0, 1, 2, 3, 4, 5
 STATUS_KINDS = {"DoStepStatus": 0, "PendingStatus": 1, "LastSuccessfulTime": 2, "Terminated": 3}
 OTHER_INTERFACE = {"fmi2DoStep": [c_double, c_double, c_int], "fmi2EnterEventMode": [],
                    "fmi2EnterContinuousTimeMode": []}
 STEPS = (1e-3, 2.5e-3, 1e-2, 0.05)  # legal communication steps [s]
-
-
-class Broken(AssertionError):
-    """An invariant of the FMI contract does not hold."""
 
 
 class Raw:
@@ -90,158 +76,22 @@ class Raw:
         self.f["fmi2FreeInstance"](self.c)
 
 
-def _array(ctype, values):
-    return (ctype * max(1, len(values)))(*values)
-
-
-class Stats:
-    def __init__(self):
-        self.calls = self.illegal = self.sequences = self.recoveries = 0
-        self.statuses = {}
-
-    def as_dict(self):
-        return {"calls": self.calls, "illegal_calls": self.illegal, "sequences": self.sequences,
-                "recoveries": self.recoveries, "statuses": self.statuses}
-
-
 def machine_for(path, kind, stats: Stats):
     md = read_model_description(str(path))
-    type(md.modelVariables[0])._repr_pretty_ = lambda v, printer, cycle: printer.text(f"<{v.name}>")  # short reports
     unzipdir = extract(str(path))
-    reals = [v for v in md.modelVariables if v.type == "Real"]
-    ints = [v for v in md.modelVariables if v.type == "Integer"]
-    bools = [v for v in md.modelVariables if v.type == "Boolean"]
-    strings = [v for v in md.modelVariables if v.type == "String"]
-    n_real = 1 + max((v.valueReference for v in reals), default=-1)
-    n_int = 1 + max((v.valueReference for v in ints), default=-1)
-    n_states = len(md.derivatives)
-    n_indicators = md.numberOfEventIndicators or 0
-    inputs = [v for v in reals if v.causality == "input"]
-    tunable = [v for v in reals if v.causality == "parameter"]
-    states = [u.variable.derivative for u in md.derivatives]
-    start_values = [v for v in reals if v.initial == "exact" and v.causality in ("output", "local")]
-    never_settable = [v for v in reals if v.initial == "calculated" or v.causality == "calculatedParameter"]
-    computed = [v for v in reals if v.causality in ("output", "local")]
-    unknown_vr = st.sampled_from([n_real, n_real + 7, 2**31 - 1, 2**32 - 1])
+    var = Variables(md, "Real", "Integer")
+    reals, ints, bools, strings = var.reals, var.ints, var.bools, var.strings
+    inputs, tunable, states, start_values = var.inputs, var.tunable, var.states, var.start_values
+    never_settable, computed, n_states, n_indicators = var.never_settable, var.computed, var.n_states, var.n_indicators
+    unknown_vr = var.unknown_vr(1 + max((v.valueReference for v in reals), default=-1))
+    legal_real, illegal_real = var.legal_real, var.illegal_real
 
-    def bounds(v):
-        lo = -sys.float_info.max if v.min is None else float(v.min)
-        hi = sys.float_info.max if v.max is None else float(v.max)
-        return lo, hi
-
-    def legal_real(v):
-        lo, hi = bounds(v)
-        start = float(v.start) if v.start is not None else 0.0
-        nominal = st.floats(min_value=max(lo, start - abs(start) - 1.0), max_value=min(hi, start + abs(start) + 1.0))
-        return st.one_of(nominal, st.floats(min_value=lo, max_value=hi, allow_nan=False, allow_infinity=False),
-                         st.sampled_from([x for x in (lo, hi, start, 5e-324, -5e-324, 2.2250738585072014e-308)
-                                          if lo <= x <= hi]))
-
-    def illegal_real(v):
-        lo, hi = bounds(v)
-        bad = [math.nan, math.inf, -math.inf]
-        if hi < sys.float_info.max:
-            bad.append(hi + max(1.0, abs(hi)))
-        if lo > -sys.float_info.max:
-            bad.append(lo - max(1.0, abs(lo)))
-        return st.sampled_from(bad)
-
-    class FMIMachine(RuleBasedStateMachine):
+    class FMIMachine(CheckedCalls):
         """Phases: 'instantiated' -> 'init' -> 'run' ('step' in CS, 'continuous' / 'event' in ME) -> 'terminated'."""
 
         @initialize()
         def start(self):
-            stats.sequences += 1
-            self.fz = Raw(md, unzipdir, kind, "fuzzed")
-            self.sh = Raw(md, unzipdir, kind, "shadow")
-            self.phase = "instantiated"
-            self.time = 0.0
-            self.snapshot = {}
-
-        def teardown(self):
-            for inst in (getattr(self, "fz", None), getattr(self, "sh", None)):
-                if inst is not None:
-                    for state in self.snapshot.get(id(inst), []):
-                        inst("fmi2FreeFMUstate", byref(state))
-                    inst.free()
-
-        # ---------------------------------------------------------- checked calls
-
-        def call(self, name, *args, illegal=False, both=False, outputs=(), on=None):
-            """Call on the fuzzed instance (and the shadow with ``both``); check the invariants.
-
-            ``args`` and ``outputs`` may be functions of the instance (each instance its own buffers)."""
-            results = []
-            for inst in on or ((self.fz, self.sh) if both else (self.fz,)):
-                before = len(inst.log)
-                stats.calls += 1
-                status = inst(name, *(args[0](inst) if args and callable(args[0]) else args))
-                stats.statuses[str(status)] = stats.statuses.get(str(status), 0) + 1
-                if status not in (OK, WARNING, DISCARD, ERROR):
-                    raise Broken(f"{name} returned status {status}")
-                new = inst.log[before:]
-                if status == ERROR and not any(s == ERROR and m.strip() for s, m in new):
-                    raise Broken(f"{name} returned fmi2Error without logging a reason")
-                if status == OK:
-                    for buf, count in outputs(inst) if callable(outputs) else outputs:
-                        bad = [buf[k] for k in range(count) if not math.isfinite(buf[k])]
-                        if bad:
-                            raise Broken(f"{name} returned {bad[0]} with fmi2OK")
-                results.append(status)
-            if illegal:
-                stats.illegal += 1
-                if results[0] != ERROR:
-                    raise Broken(f"illegal {name} returned {results[0]} instead of fmi2Error "
-                                 f"(log: {self.fz.log[-1:]})")
-            if both and results[0] != results[1]:
-                raise Broken(f"{name}: fuzzed instance returned {results[0]}, the shadow {results[1]} "
-                             f"(log: {self.fz.log[-1:]} / {self.sh.log[-1:]})")
-            return results[0]
-
-        def store(self):
-            """Store both instances' states (the point an error rolls back to)."""
-            for inst in (self.fz, self.sh):
-                held = self.snapshot.setdefault(id(inst), [c_void_p()])
-                if inst("fmi2GetFMUstate", byref(held[0])) != OK:
-                    raise Broken(f"fmi2GetFMUstate failed in phase {self.phase}: {inst.log[-1:]}")
-
-        def restore(self, which):
-            for inst in which:
-                if inst("fmi2SetFMUstate", self.snapshot[id(inst)][0]) != OK:
-                    raise Broken(f"fmi2SetFMUstate after an error failed: {inst.log[-1:]}")
-            stats.recoveries += 1
-
-        def illegal(self, name, *args, outputs=()):
-            """An illegal call: fmi2Error with a reason, then back to the stored state."""
-            self.store()
-            self.call(name, *args, illegal=True, outputs=outputs)
-            self.restore([self.fz])
-
-        def legal(self, name, *args, outputs=()):
-            """A legal call on both; an error on both (say an input so large the outputs overflow) rolls both back."""
-            self.store()
-            status = self.call(name, *args, both=True, outputs=outputs)
-            if status == ERROR:
-                self.restore([self.fz, self.sh])
-            return status
-
-        @invariant()
-        def same_values(self):
-            """Every Real the instances report is bit for bit the same."""
-            if not hasattr(self, "fz") or self.phase == "instantiated" or not reals:
-                return
-            vrs = _array(c_uint, [v.valueReference for v in reals])
-            self.store()  # an output that overflows is an error: both go back to before the reading
-            got = []
-            for inst in (self.fz, self.sh):
-                out = _array(c_double, [0.0] * len(reals))
-                status = self.call("fmi2GetReal", vrs, len(reals), out, outputs=[(out, len(reals))], on=[inst])
-                got.append((status, [struct.pack("<d", x) for x in out[:len(reals)]]))
-            if got[0] != got[1]:
-                diff = next((v.name for v, a, b in zip(reals, got[0][1], got[1][1]) if a != b), "status")
-                raise Broken(f"the fuzzed instance differs from the shadow in '{diff}' (phase {self.phase})")
-            if got[0][0] == ERROR:
-                self.restore([self.fz, self.sh])
+            self.start_instances(Raw(md, unzipdir, kind, "fuzzed"), Raw(md, unzipdir, kind, "shadow"))
 
         # ---------------------------------------------------------- life cycle
 
@@ -273,8 +123,7 @@ def machine_for(path, kind, stats: Stats):
         @rule()
         def reset(self):
             for inst in (self.fz, self.sh):
-                for state in self.snapshot.pop(id(inst), []):
-                    inst("fmi2FreeFMUstate", byref(state))
+                self.free_snapshots(inst)
             if self.call("fmi2Reset", both=True) != OK:
                 raise Broken("fmi2Reset failed")
             self.phase, self.time = "instantiated", 0.0
@@ -555,42 +404,9 @@ def machine_for(path, kind, stats: Stats):
                 seed = _array(c_double, [math.nan] + [1.0] * (len(known) - 1))
                 self.illegal("fmi2GetDirectionalDerivative", uv, len(unknown), kv, len(known), seed, out)
 
+    FMIMachine.stats, FMIMachine.reals = stats, reals
     return FMIMachine
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("fmu")
-    p.add_argument("--kind", choices=["CS", "ME"], default="CS")
-    p.add_argument("--examples", type=int, default=50, help="call sequences to try")
-    p.add_argument("--steps", type=int, default=40, help="calls per sequence (at most)")
-    p.add_argument("--random", action="store_true", help="explore anew (default: the same sequences every run)")
-    p.add_argument("--hang-seconds", type=float, default=60.0, help="a sequence running longer than this is a hang")
-    args = p.parse_args(argv)
-    faulthandler.enable()
-    stats = Stats()
-    machine = machine_for(args.fmu, args.kind, stats)
-    machine.TestCase.settings = settings(max_examples=args.examples, stateful_step_count=args.steps, deadline=None,
-                                         derandomize=not args.random, database=None, print_blob=True,
-                                         suppress_health_check=list(HealthCheck))
-    from hypothesis.stateful import run_state_machine_as_test
-
-    t0 = time.perf_counter()
-    faulthandler.dump_traceback_later(args.hang_seconds * args.examples, exit=True)
-    failure = None
-    try:
-        run_state_machine_as_test(machine, settings=machine.TestCase.settings)
-    except Exception as exc:
-        found = list(getattr(exc, "exceptions", [exc]))
-        for e in found:  # each with its shrunk call sequence, as hypothesis notes it
-            print(f"--- {type(e).__name__}: {e}", *getattr(e, "__notes__", []), sep="\n", file=sys.stderr)
-        failure = "; ".join(f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}" for e in found)
-    faulthandler.cancel_dump_traceback_later()
-    summary = {"fmu": str(args.fmu), "kind": args.kind, **stats.as_dict(), "seconds": round(time.perf_counter() - t0, 2),
-               "failure": failure}
-    print(json.dumps(summary))
-    return 1 if failure else 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(__doc__, machine_for))

@@ -21,9 +21,9 @@ EXAMPLES = 15
 TIMEOUT_S = 300
 
 
-def fuzz(fmu: Path, kind: str, examples=EXAMPLES, env=None):
-    """Run the fuzzer; return (exit code, summary, stderr). A crash or a hang shows in the exit code."""
-    proc = subprocess.run([sys.executable, str(FUZZ), str(fmu), "--kind", kind, "--examples", str(examples),
+def fuzz(fmu: Path, kind: str, examples=EXAMPLES, env=None, script=FUZZ):
+    """Run the fuzzer ``script``; return (exit code, summary, stderr). A crash or a hang shows in the exit code."""
+    proc = subprocess.run([sys.executable, str(script), str(fmu), "--kind", kind, "--examples", str(examples),
                            "--hang-seconds", "20"], capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
     lines = proc.stdout.strip().splitlines()
     summary = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else None

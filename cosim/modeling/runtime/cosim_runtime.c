@@ -898,7 +898,7 @@ int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[]
 int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
     int k, rc = 0;
     if (!(h > 0) || !isfinite(h)) return cr_fail(m, "%s: communication step size must be positive, got %g", fn, h);
-    if (fabs(t0 - m->v.time) > 1e-9 * fmax(1.0, fabs(t0)))
+    if (!(fabs(t0 - m->v.time) <= 1e-9 * fmax(1.0, fabs(t0)))) /* so written that a NaN t0 is refused too */
         return cr_fail(m, "%s: step starts at t = %.17g s but the FMU is at t = %.17g s", fn, t0, m->v.time);
     if (m->stop_time_defined && t0 + h > m->stop_time + 1e-9 * fmax(1.0, fabs(m->stop_time)))
         return cr_fail(m, "%s: the step to t = %.17g s goes past the stop time %.17g s set at setup", fn, t0 + h,
@@ -985,11 +985,17 @@ int cr_get_derivatives(cosim_instance *m, const char *fn, double dx[], size_t nx
 }
 
 int cr_get_event_indicators(cosim_instance *m, const char *fn, double z[], size_t nz) {
+    size_t k;
     if ((int)nz != INFO.n_event_indicators)
         return cr_fail(m, "%s: %s has %d event indicators, %lu asked", fn, INFO.model_name, INFO.n_event_indicators,
                        (unsigned long)nz);
     if (ensure_extension(m) != CR_OK) return CR_ERROR;
     if (nz > 0) cosim_event_indicators(&m->v, z);
+    /* huge (legal) inputs or start values can overflow a switching function as they do an output */
+    for (k = 0; k < nz; k++)
+        if (!isfinite(z[k]))
+            return cr_fail_hard(m, "%s: event indicator %lu is %s at t = %.17g s", INFO.model_name,
+                                (unsigned long)k + 1, isnan(z[k]) ? "NaN" : "infinite", m->v.time);
     return CR_OK;
 }
 
