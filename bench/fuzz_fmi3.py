@@ -24,8 +24,10 @@ is a JSON summary; the exit code is 0 only if no invariant broke."""
 from __future__ import annotations
 
 import math
+import re
 import struct
 import sys
+import zipfile
 from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, c_uint, c_uint8, c_void_p, cast
 
 from fmpy import extract, read_model_description
@@ -76,6 +78,11 @@ def machine_for(path, kind, stats: Stats):
     first_unused = 1 + max(v.valueReference for v in md.modelVariables)
     unknown_vr = var.unknown_vr(first_unused)
     interface = md.coSimulation if kind == "CS" else md.modelExchange
+    # FMPy reads FMI 3.0's providesDirectionalDerivatives into a field of the FMI 2.0 name, which it leaves False
+    with zipfile.ZipFile(path) as archive:
+        xml = archive.read("modelDescription.xml").decode()
+    tag = re.search(r"<%s\b[^>]*>" % ("CoSimulation" if kind == "CS" else "ModelExchange"), xml).group(0)
+    derivatives = 'providesDirectionalDerivatives="true"' in tag
     dependencies = {  # ModelStructure: unknown -> the value references it depends on, in and after initialization
         "init": {u.variable.valueReference: sorted(d.valueReference for d in u.dependencies or [])
                  for u in md.initialUnknowns},
@@ -534,7 +541,7 @@ def machine_for(path, kind, stats: Stats):
             return ([v.valueReference for v in known], [v.valueReference for v in unknown])
 
         @precondition(lambda self: self.phase in ("init", *RUNNING) and computed and (plain_inputs or states)
-                      and interface.providesDirectionalDerivative)
+                      and derivatives)
         @rule(data=st.data(), adjoint=st.booleans(),
               how=st.sampled_from(["legal", "legal", "nan", "inf", "seed_size", "sensitivity_size", "vr"]))
         def partial_derivatives(self, data, adjoint, how):
@@ -545,8 +552,9 @@ def machine_for(path, kind, stats: Stats):
             seed = [data.draw(st.floats(-1e3, 1e3)) for _ in range(n_seed)]
             out = array(c_double, [0.0] * (n_out + 1))
             if how == "legal":
-                return self.call(fn, array(c_uint, unknown), len(unknown), array(c_uint, known), len(known),
-                                 array(c_double, seed), n_seed, out, n_out, outputs=[(out, n_out)])
+                self.call(fn, array(c_uint, unknown), len(unknown), array(c_uint, known), len(known),
+                          array(c_double, seed), n_seed, out, n_out, outputs=[(out, n_out)])
+                return
             if how in ("nan", "inf"):
                 seed[data.draw(st.integers(0, n_seed - 1))] = math.nan if how == "nan" else math.inf
             elif how == "vr":

@@ -44,7 +44,7 @@ def _instance(path, kind):
     return md, fmu, fmu._functions, log
 
 
-def test_a_step_from_a_nan_communication_point_is_refused(core_fmus, fmu_dir):
+def test_a_step_from_a_nan_communication_point_is_refused(fmu_dir):
     """fmi3DoStep(NaN, h) once passed the check of the step's start time and left the FMU at t = NaN."""
     path = export(fmus.get("Tire"), fmu_dir, fmi_version=3).path
     md, fmu, f, log = _instance(path, "CS")
@@ -67,4 +67,23 @@ def test_an_overflowing_event_indicator_is_an_error_not_inf(fmu_dir):
     out = (ctypes.c_double * 1)()
     status = f["fmi3GetFloat64"](fmu.component, (ctypes.c_uint * 1)(vr["event.indicator_1"]), 1, out, 1)
     assert status == ERROR and "event indicator 1 is infinite" in log[-1][1]
+    fmu.freeInstance()
+
+
+def test_an_adjoint_derivative_with_a_nan_seed_is_refused(fmu_dir):
+    """fmi3GetAdjointDerivative once multiplied a NaN seed into the sensitivities and returned them with fmi3OK."""
+    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+    md, fmu, f, log = _instance(path, "CS")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    out = (ctypes.c_double * 1)()
+    status = f["fmi3GetAdjointDerivative"](fmu.component, (ctypes.c_uint * 1)(vr["mount.F"]), 1,
+                                           (ctypes.c_uint * 1)(vr["tire.F"]), 1, (ctypes.c_double * 1)(math.nan), 1,
+                                           out, 1)
+    assert status == ERROR and "seed of 'mount.F' is not finite" in log[-1][1]
+    # a finite seed still gives J^T seed: mount.F does not depend on tire.F directly (ModelStructure)
+    status = f["fmi3GetAdjointDerivative"](fmu.component, (ctypes.c_uint * 1)(vr["mount.F"]), 1,
+                                           (ctypes.c_uint * 1)(vr["tire.F"]), 1, (ctypes.c_double * 1)(2.0), 1, out, 1)
+    assert status == 0 and out[0] == 0.0
     fmu.freeInstance()

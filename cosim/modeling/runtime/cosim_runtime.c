@@ -832,14 +832,19 @@ int cr_adjoint(cosim_instance *m, const char *fn, const unsigned unknown[], size
     double one = 1.0, *column;
     size_t j, i;
     int status = CR_OK;
-    for (i = 0; i < n_unknown; i++)
+    for (i = 0; i < n_unknown; i++) {
         if (cr_check_vr(m, fn, unknown[i], INFO.n_real) != CR_OK) return CR_ERROR;
+        if (!isfinite(seed[i])) return cr_fail(m, "%s: seed of '%s' is not finite", fn, INFO.reals[unknown[i]].name);
+    }
     column = (double *)alloc(m, n_unknown, sizeof(double));
     if (!column) return cr_fail(m, "%s: out of memory", fn);
     for (j = 0; j < n_known && status == CR_OK; j++) {
         status = cr_directional(m, fn, unknown, n_unknown, &known[j], 1, &one, column);
         sensitivity[j] = 0.0;
         for (i = 0; i < n_unknown && status == CR_OK; i++) sensitivity[j] += seed[i] * column[i];
+        if (status == CR_OK && !isfinite(sensitivity[j])) /* finite seeds and columns can still overflow */
+            status = cr_fail(m, "%s: the sensitivity to '%s' is not finite at t = %.17g s", fn,
+                             INFO.reals[known[j]].name, m->v.time);
     }
     release(m, column);
     return status;
