@@ -113,20 +113,6 @@ def machine_for(path, kind, stats: Stats):
                     if self.legal("fmi2EnterContinuousTimeMode") == OK:
                         self.phase = "continuous"
 
-        @precondition(lambda self: self.phase in ("step", "continuous", "event"))
-        @rule()
-        def terminate(self):
-            if self.legal("fmi2Terminate") == OK:
-                self.phase = "terminated"
-
-        @precondition(lambda self: self.phase != "instantiated")
-        @rule()
-        def reset(self):
-            for inst in (self.fz, self.sh):
-                self.free_snapshots(inst)
-            if self.call("fmi2Reset", both=True) != OK:
-                raise Broken("fmi2Reset failed")
-            self.phase, self.time = "instantiated", 0.0
 
         @rule(name=st.sampled_from(["fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
                                     "fmi2DoStep", "fmi2EnterEventMode", "fmi2EnterContinuousTimeMode"]))

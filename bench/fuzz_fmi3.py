@@ -134,20 +134,6 @@ def machine_for(path, kind, stats: Stats):
                 if self.legal("fmi3EnterContinuousTimeMode") == OK:
                     self.phase = "continuous"
 
-        @precondition(lambda self: self.phase in RUNNING)
-        @rule()
-        def terminate(self):
-            if self.legal("fmi3Terminate") == OK:
-                self.phase = "terminated"
-
-        @precondition(lambda self: self.phase != "instantiated")
-        @rule()
-        def reset(self):
-            for inst in (self.fz, self.sh):
-                self.free_snapshots(inst)
-            if self.call("fmi3Reset", both=True) != OK:
-                raise Broken("fmi3Reset failed")
-            self.phase, self.time, self.stop = "instantiated", 0.0, None
 
         @rule(name=st.sampled_from(["fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate",
                                     "fmi3DoStep", "fmi3EnterStepMode", "fmi3EnterEventMode",

@@ -17,7 +17,7 @@ from ctypes import byref, c_double, c_uint, c_void_p
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, invariant, run_state_machine_as_test
+from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule, run_state_machine_as_test
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 TINY = (5e-324, -5e-324, 2.2250738585072014e-308)  # denormals and the smallest normal double
@@ -106,6 +106,7 @@ class CheckedCalls(RuleBasedStateMachine):
         self.phase = "instantiated"
         self.time = 0.0
         self.snapshot = {}
+        self.stop = None
 
     def teardown(self):
         for inst in (getattr(self, "fz", None), getattr(self, "sh", None)):
@@ -192,6 +193,21 @@ class CheckedCalls(RuleBasedStateMachine):
             raise Broken(f"the fuzzed instance differs from the shadow in '{diff}' (phase {self.phase})")
         if got[0][0] == ERROR:
             self.restore([self.fz, self.sh])
+
+    @precondition(lambda self: self.phase in ("step", "continuous", "event"))
+    @rule()
+    def terminate(self):
+        if self.legal(f"{self.PREFIX}Terminate") == OK:
+            self.phase = "terminated"
+
+    @precondition(lambda self: self.phase != "instantiated")
+    @rule()
+    def reset(self):
+        for inst in (self.fz, self.sh):
+            self.free_snapshots(inst)
+        if self.call(f"{self.PREFIX}Reset", both=True) != OK:
+            raise Broken(f"{self.PREFIX}Reset failed")
+        self.phase, self.time, self.stop = "instantiated", 0.0, None
 
     def read_reals(self, vrs, out):
         """(function name, *arguments) that read the reals ``vrs`` into ``out``."""
