@@ -188,7 +188,10 @@ mode = "list"
 def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_only_the_rest(faulty, tmp_path):
     """`cosim sweep` stopped with Ctrl-C (SIGINT to its process group) once some points finished."""
     n = 20
-    (tmp_path / "sweep.toml").write_text(INTERRUPTED.format(delays=", ".join(f"{0.06 + 1e-4 * k:.4f}" for k in range(n))))
+    # the later points are slower, so the sweep is still running well after the first progress
+    # line (5 s) however fast the machine: else it may finish before the interrupt arrives
+    delays = [0.06 + 1e-4 * k if k < 8 else 0.15 + 1e-4 * k for k in range(n)]
+    (tmp_path / "sweep.toml").write_text(INTERRUPTED.format(delays=", ".join(f"{d:.4f}" for d in delays)))
     out = tmp_path / "out"
     args = ("sweep", faulty, tmp_path / "sweep.toml", "-o", out, "--workers", "2")
     first = cosim(*args)
