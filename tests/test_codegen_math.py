@@ -27,6 +27,7 @@ def math_fmu(tmp_path_factory):
     m.output("inverse_square", 1 / (a**2 + 1))
     m.output("inverse_fourth", (a**2 + 1) ** -4)
     m.output("inverse_sqrt", (a**2 + 1) ** sp.Rational(-1, 2))
+    m.output("fourth_root", (a**2 + 1) ** sp.Rational(1, 4))
     return export(m, tmp_path_factory.mktemp("math")).path
 
 
@@ -44,5 +45,6 @@ def test_max_min_and_powers_equal_c_math(math_fmu):
             assert inst.get("inverse_square") == pytest.approx(1 / (a * a + 1), rel=1e-15)
             assert inst.get("inverse_fourth") == pytest.approx((a * a + 1) ** -4, rel=1e-15, abs=1e-300)
             assert inst.get("inverse_sqrt") == pytest.approx(1 / math.sqrt(a * a + 1), rel=1e-15)
+            assert inst.get("fourth_root") == pytest.approx((a * a + 1) ** 0.25, rel=1e-15)
     finally:
         inst.free()

@@ -59,7 +59,7 @@ class _Printer(C99CodePrinter):
             return self._print(args[0])
         return f"{name}({self._print(args[0])}, {self._nest(name, args[1:])})"
 
-    # Small integer powers as products and x**-0.5 as 1/sqrt(x): libm's pow costs tens of
+    # Small integer powers as products, x**-0.5 as 1/sqrt(x), x**0.25 as sqrt(sqrt(x)): libm's pow costs tens of
     # nanoseconds a call, and the evaluation filters square and fourth-power every step.  Not
     # in code run once (``exact_powers``): the filter coefficients subtract nearly equal terms,
     # and pow's rounding keeps them as they were designed and tested.
@@ -77,6 +77,8 @@ class _Printer(C99CodePrinter):
             return product if e > 0 else f"(1.0/{product})"
         if e == sp.Rational(-1, 2):
             return f"(1.0/sqrt({self._print(base)}))"
+        if e == sp.Rational(1, 4):  # the vibration dose value's fourth root
+            return f"sqrt(sqrt({self._print(base)}))"
         return super()._print_Pow(expr)
 
     def _print_BooleanTrue(self, expr):
