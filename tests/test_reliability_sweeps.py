@@ -174,8 +174,11 @@ def left_running(pids, timeout: float) -> list[int]:
 
 def cosim(*args):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    # Ctrl-C's default action in the child even when the suite itself was started in the
+    # background of a script, where SIGINT is ignored and the child would inherit that
     return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 INTERRUPTED = """[sweep]
