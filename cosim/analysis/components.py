@@ -8,12 +8,10 @@ for any FMU)."""
 from __future__ import annotations
 
 import json
-import shutil
 import zipfile
 from ctypes import c_double
 
 import numpy as np
-from fmpy import extract
 
 from ..errors import FMUError
 from ..simulation.instance import FMI2Instance
@@ -50,7 +48,6 @@ class MEComponent:
         self.n_events = md.numberOfEventIndicators or 0
         self.event_names = _event_indicator_names(path, self.n_events)
         self.provides_derivatives = bool(md.modelExchange.providesDirectionalDerivative)
-        self._dir = extract(str(path))
         self.inst = None
         try:
             self.start(parameters, time)
@@ -61,7 +58,7 @@ class MEComponent:
     def start(self, parameters, time=0.0):
         """(Re)initialize with ``parameters`` and enter continuous-time mode at ``time``."""
         if self.inst is None:
-            self.inst = FMI2Instance(self.name, self.path, self.md, kind="ME", start_time=time, unzip_dir=self._dir)
+            self.inst = FMI2Instance(self.name, self.path, self.md, kind="ME", start_time=time)
             self.fmu = self.inst.fmu
         else:
             self.inst.reset()  # initialization again, at t = 0; continuous time is set before any evaluation
@@ -115,7 +112,6 @@ class MEComponent:
     def free(self):
         if self.inst is not None:
             self.inst.free()
-        shutil.rmtree(self._dir, ignore_errors=True)
 
 
 def _event_indicator_names(path, n):
