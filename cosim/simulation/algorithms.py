@@ -102,7 +102,8 @@ class GaussSeidel(Algorithm):
         if not self.extrapolate or any(s.step_multiple != 1 for s in self.order):
             return []
         position = {s.name: k for k, s in enumerate(self.order)}
-        return [l for l in ex.order if l.type == "Real" and l.dst.can_interpolate and l in self.inputs[l.dst.name]
+        # every link into a slave is among its refresh links (upstream_links starts from them)
+        return [l for l in ex.order if l.type == "Real" and l.dst.can_interpolate
                 and position[l.src.name] < position[l.dst.name]]
 
     def step(self, ex, n, t0):
