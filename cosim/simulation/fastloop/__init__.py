@@ -80,7 +80,6 @@ class Plan(Structure):
         ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
         ("pre_start", POINTER(c_int)), ("pre_count", POINTER(c_int)), ("g_src", POINTER(c_int)),
         ("g_start", POINTER(c_int)), ("g_count", POINTER(c_int)), ("g_links", POINTER(c_int)),
-        ("pend", POINTER(c_int)), ("pend_vr", POINTER(c_uint)), ("pend_val", POINTER(c_double)),
         ("n_batches", c_int), ("b_kind", POINTER(c_int)), ("b_slave", POINTER(c_int)),
         ("b_start", POINTER(c_int)), ("b_count", POINTER(c_int)), ("b_links", POINTER(c_int)),
         ("b_vr", POINTER(c_uint)), ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
@@ -218,8 +217,6 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         p.pre_start, p.pre_count = arr(c_int, pre_start), arr(c_int, pre_count)
         p.g_src, p.g_start, p.g_count, p.g_links = (arr(c_int, g_src), arr(c_int, g_start), arr(c_int, g_count),
                                                     arr(c_int, g_links))
-        widest = max([len(v) for v in plan.refresh.values()] + [1])
-        p.pend, p.pend_vr, p.pend_val = arr(c_int, [0] * widest), arr(c_uint, [0] * widest), arr(c_double, [0.0] * widest)
     replaced = {link_index[id(link)] for link in plan.replaced_rates}
     batches = exchange_batches(links, plan.extrapolate, plan.simultaneous, replaced)
     p.n_batches = len(batches)

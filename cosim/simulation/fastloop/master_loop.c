@@ -43,9 +43,6 @@ typedef struct {
      * t + h are fetched in one call (nothing sets such a source during the refresh) */
     const int *pre_start, *pre_count; /* per slave: its slice of groups */
     const int *g_src, *g_start, *g_count, *g_links;
-    int *pend;                        /* scratch: refresh rates waiting for one set call */
-    unsigned *pend_vr;
-    double *pend_val;
 
     /* the exchange as batches of one FMI call each (see fastloop/__init__.py) */
     int n_batches;
@@ -109,6 +106,32 @@ static void changed(plan *p, int s, int values) {
     p->rate_version[s]++;
 }
 
+/* Queues link k's value x (with rates: its rate) for the next set call on its destination,
+ * unless the input holds it already; returns the queue's new length. */
+static int queue(plan *p, int m, int k, int rates, double x) {
+    if ((p->l_holds[k] & (rates ? 2 : 1)) && same(rates ? p->l_held_rate[k] : p->l_held[k], x)) return m;
+    p->pick[m] = k;
+    p->pick_vr[m] = p->l_dst_vr[k];
+    p->buf[m] = x;
+    return m + 1;
+}
+
+/* The m queued values (with rates: input derivatives) of slave s in one set call. */
+static int set_queued(plan *p, int s, int rates, int m, double t) {
+    int j, st;
+    if (m == 0) return 0;
+    st = rates ? p->set_rid[s](p->comp[s], p->pick_vr, (size_t)m, p->ones, p->buf)
+               : p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, p->buf);
+    if (st > 1) return fail(p, s, rates ? "fmi2SetRealInputDerivatives" : "fmi2SetReal", t, st);
+    for (j = 0; j < m; j++) {
+        if (rates) p->l_held_rate[p->pick[j]] = p->buf[j];
+        else p->l_held[p->pick[j]] = p->buf[j];
+        p->l_holds[p->pick[j]] |= rates ? 2 : 1;
+    }
+    changed(p, s, !rates);
+    return 0;
+}
+
 static int read_link(plan *p, int k, double *v, double t) {
     int s = p->l_src[k];
     if (p->l_seen[k] != p->version[s]) {
@@ -166,25 +189,9 @@ static int exchange(plan *p, double t) {
                 else p->l_rate[k] = p->l_raw_rate[k] * p->l_factor[k];
             }
         } else { /* sets: only the values an input does not hold already */
-            int bit = kind == 1 ? 1 : 2;
-            double *held = kind == 1 ? p->l_held : p->l_held_rate;
-            for (j = 0; j < n; j++) {
-                double x = kind == 1 ? p->l_last[ks[j]] : p->l_rate[ks[j]];
-                k = ks[j];
-                if ((p->l_holds[k] & bit) && same(held[k], x)) continue;
-                p->pick[m] = k;
-                p->pick_vr[m] = vr[j];
-                v[m++] = x;
-            }
-            if (m == 0) continue;
-            st = kind == 1 ? p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, v)
-                           : p->set_rid[s](p->comp[s], p->pick_vr, (size_t)m, p->ones, v);
-            if (st > 1) return fail(p, s, kind == 1 ? "fmi2SetReal" : "fmi2SetRealInputDerivatives", t, st);
-            for (j = 0; j < m; j++) {
-                held[p->pick[j]] = v[j];
-                p->l_holds[p->pick[j]] |= bit;
-            }
-            changed(p, s, kind == 1);
+            int rates = kind == 3, rc;
+            for (j = 0; j < n; j++) m = queue(p, m, ks[j], rates, rates ? p->l_rate[ks[j]] : p->l_last[ks[j]]);
+            if ((rc = set_queued(p, s, rates, m, t))) return rc;
         }
     }
     return 0;
@@ -217,25 +224,12 @@ static int step_slave(plan *p, int s, double t, double h) {
 
 /* A slave's inputs at the end of its step, for outputs with feedthrough: one set call. */
 static int inputs_at_end(plan *p, int s, double h, double t) {
-    int j, m = 0, st;
+    int j, m = 0;
     for (j = 0; j < p->into_count[s]; j++) {
         int k = p->into_links[p->into_start[s] + j];
-        double x;
-        if (p->l_rate[k] == 0.0) continue;
-        x = p->l_last[k] + p->l_rate[k] * h;
-        if ((p->l_holds[k] & 1) && same(p->l_held[k], x)) continue;
-        p->pick[m] = k;
-        p->pick_vr[m] = p->l_dst_vr[k];
-        p->buf[m++] = x;
+        if (p->l_rate[k] != 0.0) m = queue(p, m, k, 0, p->l_last[k] + p->l_rate[k] * h);
     }
-    if (m == 0) return 0;
-    if ((st = p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, p->buf)) > 1) return fail(p, s, "fmi2SetReal", t, st);
-    for (j = 0; j < m; j++) {
-        p->l_held[p->pick[j]] = p->buf[j];
-        p->l_holds[p->pick[j]] |= 1;
-    }
-    changed(p, s, 1);
-    return 0;
+    return set_queued(p, s, 0, m, t);
 }
 
 /* The values of every source of slave s's refresh that is already at t + h, one get call
@@ -262,21 +256,6 @@ static int prefetch(plan *p, int s, double t) {
     return 0;
 }
 
-/* The interpolation rates of a refresh, in one set call just before the step: a rate
- * changes nothing a get returns, only the step and output derivatives. */
-static int set_pending_rates(plan *p, int s, int m, double t) {
-    int j, st;
-    if (m == 0) return 0;
-    if ((st = p->set_rid[s](p->comp[s], p->pend_vr, (size_t)m, p->ones, p->pend_val)) > 1)
-        return fail(p, s, "fmi2SetRealInputDerivatives", t, st);
-    for (j = 0; j < m; j++) {
-        p->l_held_rate[p->pend[j]] = p->pend_val[j];
-        p->l_holds[p->pend[j]] |= 2;
-    }
-    changed(p, s, 0);
-    return 0;
-}
-
 /* Slave s steps at base step n (multirate: every step_multiple-th). */
 static int due(const plan *p, int s, long n) { return p->step_multiple[s] == 1 || n % p->step_multiple[s] == 0; }
 
@@ -298,17 +277,14 @@ static int gauss_seidel(plan *p, long n, double t) {
                     if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, p->l_last[k], t))) return rc;
                     rate = (v - p->l_last[k]) / h;
                     p->l_rate[k] = rate;
-                    if (!((p->l_holds[k] & 2) && same(p->l_held_rate[k], rate))) {
-                        p->pend[pending] = k;
-                        p->pend_vr[pending] = p->l_dst_vr[k];
-                        p->pend_val[pending++] = rate;
-                    }
+                    /* set in one call just before the step: a rate changes nothing a get returns */
+                    pending = queue(p, pending, k, 1, rate);
                 }
             } else if (p->l_dst[k] == s || !p->advanced[p->l_dst[k]]) {
                 if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, v, t))) return rc;
             }
         }
-        if ((rc = set_pending_rates(p, s, pending, t))) return rc;
+        if ((rc = set_queued(p, s, 1, pending, t))) return rc;
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
         if (p->extrapolate && (rc = inputs_at_end(p, s, h, t))) return rc;
