@@ -344,6 +344,41 @@ def test_same_seed_same_road_bit_for_bit_other_seed_other_road(fmus):
     assert np.sqrt(np.mean((a - c) ** 2)) > 0.5 * np.sqrt(np.mean(a**2))
 
 
+def _steps(inst, n_steps, h, names):
+    out = np.empty((n_steps + 1, len(names)))
+    out[0] = inst.get(names)
+    for k in range(n_steps):
+        inst.fmu.doStep(k * h, h)
+        out[k + 1] = inst.get(names)
+    return out
+
+
+def test_a_reset_or_restored_road_is_the_road_of_its_parameters(fmus):
+    # the runtime keeps a road's grid across fmi2Reset while the parameters stay the same
+    # (sweeps reset between points); each of a real, an integer and a string changed after
+    # a reset, and an FMU state taken under other parameters, must give that road exactly
+    names, n, h = ["FL.z", "RR.z", "FL.dz"], 400, 1e-3
+    base = {"random.seed": 42, "random.period": 500.0, "random.harmonics": 200}
+    cases = [base, base, {**base, "profile": "power_law"}, {**base, "random.tracks": "independent"},
+             {**base, "iso.Gd_n0": 1e-4, "iso.class": 0}, {**base, "random.seed": 43}]
+    fresh = [run_cs(fmus["Road"], values, n, h, names) for values in cases]
+    assert all(f.tobytes() != fresh[0].tobytes() for f in fresh[2:])  # each change is another road
+    inst = Instance(fmus["Road"])
+    try:
+        inst.start(base)
+        saved = inst.fmu.getFMUstate()
+        for values, expected in zip(cases, fresh):
+            inst.fmu.reset()
+            inst.fmu.setupExperiment(startTime=0.0)
+            inst.start(values)
+            assert _steps(inst, n, h, names).tobytes() == expected.tobytes(), values
+        inst.fmu.setFMUstate(saved)  # taken under ``base``; the instance last ran seed 43
+        assert _steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
+        inst.fmu.freeFMUstate(saved)
+    finally:
+        inst.close()
+
+
 @pytest.mark.parametrize("case", list(_reference_module().CASES))
 def test_deterministic_inputs_match_regression_csv(fmus, case):
     ref_mod = _reference_module()

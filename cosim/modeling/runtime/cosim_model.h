@@ -107,7 +107,10 @@ void cosim_event_indicators(cosim_values *v, double *z);
 void cosim_jacobian_product(cosim_values *v, const double *seed, double *out);
 
 /* Optional model extension hooks (return 0 on success, else a message is put in
- * msg).  Generated code always defines them; most models leave them empty. */
+ * msg).  Generated code always defines them; most models leave them empty.
+ * What cosim_initialize sets up may depend only on the parameters (reals of kind
+ * COSIM_PARAMETER, integers, booleans, strings) and the resource location: the runtime
+ * keeps it across fmi2Reset and parameter sets that leave those values as they were. */
 int cosim_initialize(cosim_values *v, const char *resource_location, char *msg, size_t msg_len);
 void cosim_free(cosim_values *v);
 

@@ -124,15 +124,48 @@ static void invalidate(cosim_instance *m) {
     m->rod_valid = 0;
 }
 
+/* Bit for bit: a -0.0 or a NaN payload that differs sets the extension up again, which is safe. */
+static int same_setup(const cosim_instance *m) {
+    int k;
+    for (k = 0; k < INFO.n_real; k++)
+        if (INFO.reals[k].kind == COSIM_PARAMETER && memcmp(&m->setup_r[k], &m->v.r[k], sizeof(double)) != 0)
+            return 0;
+    if (INFO.n_int && memcmp(m->setup_i, m->v.i, sizeof(int) * INFO.n_int) != 0) return 0;
+    if (INFO.n_bool && memcmp(m->setup_b, m->v.b, sizeof(int) * INFO.n_bool) != 0) return 0;
+    for (k = 0; k < INFO.n_string; k++)
+        if (strcmp(m->setup_s[k], m->v.s[k]) != 0) return 0;
+    return 1;
+}
+
+static int remember_setup(cosim_instance *m) {
+    int k;
+    memcpy(m->setup_r, m->v.r, sizeof(double) * INFO.n_real);
+    if (INFO.n_int) memcpy(m->setup_i, m->v.i, sizeof(int) * INFO.n_int);
+    if (INFO.n_bool) memcpy(m->setup_b, m->v.b, sizeof(int) * INFO.n_bool);
+    for (k = 0; k < INFO.n_string; k++) {
+        release(m, m->setup_s[k]);
+        m->setup_s[k] = copy_string(m, m->v.s[k]);
+        if (!m->setup_s[k]) return CR_ERROR;
+    }
+    return CR_OK;
+}
+
 static int ensure_extension(cosim_instance *m) {
     char msg[512];
     if (m->extension_ready) return CR_OK;
-    msg[0] = 0;
-    cosim_free(&m->v);
     cosim_calculate_parameters(&m->v);
     m->v.step_constants_valid = 0;
+    if (m->extension_alive && same_setup(m)) {
+        m->extension_ready = 1;
+        return CR_OK;
+    }
+    msg[0] = 0;
+    cosim_free(&m->v);
+    m->extension_alive = 0;
     if (cosim_initialize(&m->v, m->resources, msg, sizeof msg) != 0)
         return cr_fail(m, "%s: initialization failed: %s", INFO.model_name, msg);
+    if (remember_setup(m) != CR_OK) return cr_fail(m, "%s: out of memory", INFO.model_name);
+    m->extension_alive = 1;
     m->extension_ready = 1;
     return CR_OK;
 }
@@ -406,12 +439,17 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->v.step_constants = (double *)alloc(m, INFO.n_step_constants, sizeof(double));
     m->rod = (double *)alloc(m, INFO.n_states + INFO.n_computed, sizeof(double));
     m->rod_seed = (double *)alloc(m, INFO.n_states + INFO.n_inputs + 1, sizeof(double));
+    m->setup_r = (double *)alloc(m, INFO.n_real, sizeof(double));
+    m->setup_i = (int *)alloc(m, INFO.n_int, sizeof(int));
+    m->setup_b = (int *)alloc(m, INFO.n_bool, sizeof(int));
+    m->setup_s = (char **)alloc(m, INFO.n_string, sizeof(char *));
     if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du ||
-        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants) {
+        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants ||
+        !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s) {
         cr_fail(m, "%s: out of memory", fn);
         return NULL;
     }
-    for (k = 0; k < INFO.n_string; k++) m->strings[k] = NULL;
+    for (k = 0; k < INFO.n_string; k++) m->strings[k] = m->setup_s[k] = NULL;
     for (k = 0; k < INFO.n_real; k++) m->role[k] = ROLE_NONE;
     for (k = 0; k < INFO.n_states; k++) {
         m->role[INFO.state_vr[k]] = ROLE_STATE;
@@ -436,8 +474,15 @@ void cr_free_instance(cosim_instance *m) {
     int k;
     if (!m) return;
     cosim_free(&m->v);
-    for (k = 0; k < INFO.n_string; k++) release(m, m->strings[k]);
+    for (k = 0; k < INFO.n_string; k++) {
+        release(m, m->strings[k]);
+        release(m, m->setup_s[k]);
+    }
     release(m, m->strings);
+    release(m, m->setup_s);
+    release(m, m->setup_r);
+    release(m, m->setup_i);
+    release(m, m->setup_b);
     release(m, (void *)m->v.s);
     release(m, m->v.r);
     release(m, m->v.i);
@@ -504,8 +549,8 @@ int cr_exit_initialization(cosim_instance *m) {
     return CR_OK;
 }
 
+/* The extension stays alive: the next set-up keeps it if the parameters are the same. */
 void cr_reset(cosim_instance *m) {
-    cosim_free(&m->v);
     load_start_values(m);
     m->tolerance_defined = 0;
     m->stop_time_defined = 0;
@@ -647,7 +692,9 @@ int cr_set_state(cosim_instance *m, const char *fn, void *state) {
     memcpy(m->du, s->du, sizeof(double) * INFO.n_inputs);
     memcpy(m->v.i, s->i, sizeof(int) * INFO.n_int);
     memcpy(m->v.b, s->b, sizeof(int) * INFO.n_bool);
-    m->v.step_constants_valid = 0; /* the state may hold other parameter values */
+    /* the state may hold other parameter values */
+    m->v.step_constants_valid = 0;
+    m->extension_ready = 0;
     invalidate(m);
     return CR_OK;
 }

@@ -75,6 +75,13 @@ struct cosim_instance {
     double h_adaptive;         /* last accepted Dormand-Prince step [s] */
 
     int derivatives_valid, outputs_valid, extension_ready;
+    /* The model extension as last set up (extension_alive) and the parameters it was set up
+     * from: setting it up again with the same ones is skipped, so a reset between sweep
+     * points does not rebuild a road's grid. */
+    int extension_alive;
+    double *setup_r;           /* reals of kind PARAMETER at the last set-up, by value reference */
+    int *setup_i, *setup_b;
+    char **setup_s;
     double *rod;               /* output derivatives of every derivative and computed real */
     double *rod_seed;          /* its Jacobian seed, allocated once: the master's callbacks may be slow */
     int rod_valid;             /* rod is up to date (a master asks one output at a time) */
