@@ -37,6 +37,7 @@ from .batches import exchange_batches
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 SOURCE = Path(__file__).with_name("master_loop.c")
+CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared"]
 _lib = None
 
 PROGRESS = CFUNCTYPE(None, c_double)
@@ -77,6 +78,7 @@ class Plan(Structure):
         ("gauss_seidel", c_int), ("extrapolate", c_int), ("simultaneous", c_int),
         ("gs_order", POINTER(c_int)), ("gs_start", POINTER(c_int)), ("gs_count", POINTER(c_int)),
         ("gs_links", POINTER(c_int)),
+        ("gs_group", POINTER(c_int)),
         ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
         ("pre_start", POINTER(c_int)), ("pre_count", POINTER(c_int)), ("g_src", POINTER(c_int)),
         ("g_start", POINTER(c_int)), ("g_count", POINTER(c_int)), ("g_links", POINTER(c_int)),
@@ -88,6 +90,9 @@ class Plan(Structure):
         ("l_raw", POINTER(c_double)), ("l_raw_rate", POINTER(c_double)),
         ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
         ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
+        ("in_start", POINTER(c_int)), ("waiting", POINTER(c_int) * 2), ("n_waiting", POINTER(c_int) * 2),
+        ("l_wait", POINTER(c_double) * 2), ("l_pending", POINTER(c_int)),
+        ("f_pick", POINTER(c_int)), ("f_vr", POINTER(c_uint)), ("f_buf", POINTER(c_double)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
         ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
@@ -101,15 +106,14 @@ class Plan(Structure):
 def _library():
     global _lib
     if _lib is None:
-        text = SOURCE.read_bytes()
+        cc = os.environ.get("CC", "cc")
+        key = hashlib.sha256(SOURCE.read_bytes() + " ".join([cc, *CFLAGS]).encode()).hexdigest()[:16]
         cache = Path(os.environ.get("COSIM_CACHE", Path.home() / ".cache" / "cosim"))
         cache.mkdir(parents=True, exist_ok=True)
-        so = cache / f"master_loop-{hashlib.sha256(text).hexdigest()[:16]}.so"
+        so = cache / f"master_loop-{key}.so"
         if not so.exists():
-            cc = os.environ.get("CC", "cc")
             part = so.with_suffix(f".{os.getpid()}.part")
-            proc = subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-shared", str(SOURCE), "-o", str(part)],
-                                  capture_output=True, text=True)
+            proc = subprocess.run([cc, *CFLAGS, str(SOURCE), "-o", str(part)], capture_output=True, text=True)
             if proc.returncode != 0:
                 raise ExportError(f"compiling the master loop failed:\n{proc.stderr}")
             part.replace(so)
@@ -203,17 +207,20 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         starts, counts, flat = _slices(slaves, index, plan.into, link_index)
         p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
         pre_start, pre_count, g_src, g_start, g_count, g_links = [0] * len(slaves), [0] * len(slaves), [], [], [], []
-        for s in slaves:  # each slave's refresh links by source (the slave itself excluded)
+        group_of = {}  # (slave, link index): the group of that link in the slave's refresh
+        for s in slaves:  # each slave's refresh links by source
             groups = {}
             for link in refresh.get(s.name, []):
-                if link.src is not s:
-                    groups.setdefault(index[link.src.name], []).append(link_index[id(link)])
+                groups.setdefault(index[link.src.name], []).append(link_index[id(link)])
             pre_start[index[s.name]], pre_count[index[s.name]] = len(g_src), len(groups)
             for src, ks in groups.items():
+                group_of.update({(s.name, k): len(g_src) for k in ks})
                 g_src.append(src)
                 g_start.append(len(g_links))
                 g_count.append(len(ks))
                 g_links += ks
+        p.gs_group = arr(c_int, [group_of[s.name, link_index[id(link)]] for s in slaves
+                                 for link in refresh.get(s.name, [])])
         p.pre_start, p.pre_count = arr(c_int, pre_start), arr(c_int, pre_count)
         p.g_src, p.g_start, p.g_count, p.g_links = (arr(c_int, g_src), arr(c_int, g_start), arr(c_int, g_count),
                                                     arr(c_int, g_links))
@@ -230,7 +237,7 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.b_vr = arr(c_uint, [vr for b in batches for vr in b.vrs])
     longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
                   + [1])
-    p.buf, p.ones = arr(c_double, [0.0] * longest), arr(c_int, [1] * longest)
+    p.buf = arr(c_double, [0.0] * longest)
     # nothing is known of the slaves when the loop starts: every first get and set is made
     p.version, p.rate_version = arr(c_ulong, [1] * len(slaves)), arr(c_ulong, [1] * len(slaves))
     n_links = len(links)
@@ -239,6 +246,18 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.l_held, p.l_held_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
     p.l_holds = arr(c_int, [0] * n_links)
     p.pick, p.pick_vr = arr(c_int, [0] * longest), arr(c_uint, [0] * longest)
+    into_each = {}
+    for link in links:
+        into_each.setdefault(link.dst.name, []).append(link)
+    starts, counts, _ = _slices(slaves, index, into_each, link_index)
+    p.in_start = arr(c_int, starts)
+    for kind in (0, 1):  # values, rates
+        p.waiting[kind], p.n_waiting[kind] = arr(c_int, [0] * n_links), arr(c_int, [0] * len(slaves))
+        p.l_wait[kind] = arr(c_double, [0.0] * n_links)
+    p.l_pending = arr(c_int, [0] * n_links)
+    widest_in = max(counts + [1] + [len(v) for v in plan.refresh.values()])
+    p.ones = arr(c_int, [1] * max(longest, widest_in))
+    p.f_pick, p.f_vr, p.f_buf = arr(c_int, [0] * widest_in), arr(c_uint, [0] * widest_in), arr(c_double, [0.0] * widest_in)
     # the recorded outputs: one get call per slave and type, straight into the columns of data
     types = {"Real": 0, "Integer": 1, "Boolean": 2}
     groups: dict[tuple, list] = {}

@@ -37,10 +37,12 @@ typedef struct {
     const int *gs_order;              /* slave indices */
     const int *gs_start, *gs_count;   /* per slave: its slice of gs_links */
     const int *gs_links;              /* link indices, dependency order */
+    const int *gs_group;              /* per gs_links entry: its group (below) */
     const int *into_start, *into_count; /* per slave: its slice of into_links */
     const int *into_links;            /* the Real links into each slave, dependency order */
-    /* per slave: its refresh links grouped by source, so the values of a source already at
-     * t + h are fetched in one call (nothing sets such a source during the refresh) */
+    /* per slave: its refresh links grouped by source, so that the values a source gives
+     * come in one call (a source already at t + h before the refresh: nothing the refresh
+     * sets changes it) */
     const int *pre_start, *pre_count; /* per slave: its slice of groups */
     const int *g_src, *g_start, *g_count, *g_links;
 
@@ -64,6 +66,21 @@ typedef struct {
     int *l_holds;                              /* bit 0: l_held known, bit 1: l_held_rate known */
     int *pick;                                 /* scratch, as long as the longest batch */
     unsigned *pick_vr;
+
+    /* Values and rates written to an input wait until something could see them (a value:
+     * a get from its slave or its step; a rate: an output derivative get or the step), then
+     * go in one set call per slave and kind; one written again before that replaces the
+     * waiting one, and one the input holds already cancels it.  [0] values, [1] rates. */
+    const int *in_start;                       /* per slave: its slice of waiting (as many as links into it) */
+    int *waiting[2];                           /* the links that wait, in the order written */
+    int *n_waiting[2];                         /* per slave: entries in its slice (some may be cancelled) */
+    double *l_wait[2];                         /* per link: the value (rate) that waits */
+    int *l_pending;                            /* per link: bits 0/1 in waiting[0]/[1], 2/3 l_wait[0]/[1] waits */
+    /* scratch of the waiting values' set calls and the refresh's gets, as long as the most
+     * links into a slave or in a group */
+    int *f_pick;
+    unsigned *f_vr;
+    double *f_buf;
 
     /* recorded outputs, in groups of one get call: a slave and a type (0 Real, 1 Integer,
      * 2 Boolean), its value references and their columns of out */
@@ -101,56 +118,66 @@ static int fail(plan *p, int slave, const char *what, double t, int status) {
 
 static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
 
-static void changed(plan *p, int s, int values) {
+static inline void changed(plan *p, int s, int values) {
     if (values) p->version[s]++;
     p->rate_version[s]++;
 }
 
-/* Queues link k's value x (with rates: its rate) for the next set call on its destination,
- * unless the input holds it already; returns the queue's new length. */
-static int queue(plan *p, int m, int k, int rates, double x) {
-    if ((p->l_holds[k] & (rates ? 2 : 1)) && same(rates ? p->l_held_rate[k] : p->l_held[k], x)) return m;
-    p->pick[m] = k;
-    p->pick_vr[m] = p->l_dst_vr[k];
-    p->buf[m] = x;
-    return m + 1;
-}
-
-/* The m queued values (with rates: input derivatives) of slave s in one set call. */
-static int set_queued(plan *p, int s, int rates, int m, double t) {
-    int j, st;
+/* The values (rates) waiting for slave d, in one set call. */
+static int set_waiting(plan *p, int d, int rates, double t) {
+    int j, m = 0, st, queued = 1 << rates, active = 4 << rates;
+    const int *w = p->waiting[rates] + p->in_start[d];
+    for (j = 0; j < p->n_waiting[rates][d]; j++) {
+        int k = w[j];
+        if (!(p->l_pending[k] & active)) { /* cancelled */
+            p->l_pending[k] &= ~queued;
+            continue;
+        }
+        p->f_pick[m] = k;
+        p->f_vr[m] = p->l_dst_vr[k];
+        p->f_buf[m++] = p->l_wait[rates][k];
+    }
+    p->n_waiting[rates][d] = 0;
     if (m == 0) return 0;
-    st = rates ? p->set_rid[s](p->comp[s], p->pick_vr, (size_t)m, p->ones, p->buf)
-               : p->set_real[s](p->comp[s], p->pick_vr, (size_t)m, p->buf);
-    if (st > 1) return fail(p, s, rates ? "fmi2SetRealInputDerivatives" : "fmi2SetReal", t, st);
+    st = rates ? p->set_rid[d](p->comp[d], p->f_vr, (size_t)m, p->ones, p->f_buf)
+               : p->set_real[d](p->comp[d], p->f_vr, (size_t)m, p->f_buf);
+    if (st > 1) return fail(p, d, rates ? "fmi2SetRealInputDerivatives" : "fmi2SetReal", t, st);
     for (j = 0; j < m; j++) {
-        if (rates) p->l_held_rate[p->pick[j]] = p->buf[j];
-        else p->l_held[p->pick[j]] = p->buf[j];
-        p->l_holds[p->pick[j]] |= rates ? 2 : 1;
+        int k = p->f_pick[j];
+        p->l_pending[k] &= ~(queued | active);
+        if (rates) p->l_held_rate[k] = p->f_buf[j];
+        else p->l_held[k] = p->f_buf[j];
+        p->l_holds[k] |= 1 << rates;
     }
-    changed(p, s, !rates);
+    changed(p, d, !rates);
     return 0;
 }
 
-static int read_link(plan *p, int k, double *v, double t) {
-    int s = p->l_src[k];
-    if (p->l_seen[k] != p->version[s]) {
-        int st = p->get_real[s](p->comp[s], &p->l_src_vr[k], 1, &p->l_raw[k]);
-        if (st > 1) return fail(p, s, "fmi2GetReal", t, st);
-        p->l_seen[k] = p->version[s];
-    }
-    *v = p->l_factor[k] * p->l_raw[k] + p->l_offset[k];
+/* Called before everything a waiting value could change (flush) or a waiting value or rate
+ * (flush_both): mostly nothing waits. */
+static inline int flush(plan *p, int d, double t) { return p->n_waiting[0][d] ? set_waiting(p, d, 0, t) : 0; }
+
+static inline int flush_both(plan *p, int d, double t) {
+    int rc = flush(p, d, t);
+    return rc ? rc : p->n_waiting[1][d] ? set_waiting(p, d, 1, t) : 0;
+}
+
+static int flush_all(plan *p, double t) {
+    int s, rc;
+    for (s = 0; s < p->n_slaves; s++)
+        if ((rc = flush_both(p, s, t))) return rc;
     return 0;
 }
 
-static int write_value(plan *p, int k, double v, double t) {
-    int d = p->l_dst[k], st;
-    if ((p->l_holds[k] & 1) && same(p->l_held[k], v)) return 0;
-    if ((st = p->set_real[d](p->comp[d], &p->l_dst_vr[k], 1, &v)) > 1) return fail(p, d, "fmi2SetReal", t, st);
-    p->l_held[k] = v;
-    p->l_holds[k] |= 1;
-    changed(p, d, 1);
-    return 0;
+static inline void write_link(plan *p, int k, int rates, double v) {
+    int d = p->l_dst[k], queued = 1 << rates, active = 4 << rates;
+    if ((p->l_holds[k] & (1 << rates)) && same(rates ? p->l_held_rate[k] : p->l_held[k], v)) {
+        p->l_pending[k] &= ~active; /* its entry in waiting stays, passed over */
+        return;
+    }
+    p->l_wait[rates][k] = v;
+    if (!(p->l_pending[k] & queued)) p->waiting[rates][p->in_start[d] + p->n_waiting[rates][d]++] = k;
+    p->l_pending[k] |= queued | active;
 }
 
 /* The exchange at t: every value, then every rate when extrapolating, in batches of one
@@ -165,6 +192,7 @@ static int exchange(plan *p, double t) {
         const int *ks = p->b_links + p->b_start[b];
         const unsigned *vr = p->b_vr + p->b_start[b];
         double *v = p->buf;
+        if ((kind == 0 && (st = flush(p, s, t))) || (kind == 2 && (st = flush_both(p, s, t)))) return st;
         if (kind == 0 || kind == 2) { /* gets: only the links whose source changed since */
             unsigned long now = kind == 0 ? p->version[s] : p->rate_version[s];
             unsigned long *seen = kind == 0 ? p->l_seen : p->l_rate_seen;
@@ -188,10 +216,8 @@ static int exchange(plan *p, double t) {
                 if (kind == 0) p->l_last[k] = p->l_factor[k] * p->l_raw[k] + p->l_offset[k];
                 else p->l_rate[k] = p->l_raw_rate[k] * p->l_factor[k];
             }
-        } else { /* sets: only the values an input does not hold already */
-            int rates = kind == 3, rc;
-            for (j = 0; j < n; j++) m = queue(p, m, ks[j], rates, rates ? p->l_rate[ks[j]] : p->l_last[ks[j]]);
-            if ((rc = set_queued(p, s, rates, m, t))) return rc;
+        } else {
+            for (j = 0; j < n; j++) write_link(p, ks[j], kind == 3, kind == 3 ? p->l_rate[ks[j]] : p->l_last[ks[j]]);
         }
     }
     return 0;
@@ -203,6 +229,7 @@ static int sample(plan *p, long row, double t) {
         int s = p->p_slave[g], n = p->p_count[g], st;
         const unsigned *vr = p->p_vr + p->p_start[g];
         const int *col = p->p_col + p->p_start[g];
+        if ((st = flush(p, s, t))) return st;
         if (p->p_type[g] == 0) {
             st = p->get_real[s](p->comp[s], vr, (size_t)n, p->pbuf);
             for (j = 0; j < n; j++) p->out[col[j] * p->out_rows + row] = p->pbuf[j];
@@ -217,42 +244,50 @@ static int sample(plan *p, long row, double t) {
 }
 
 static int step_slave(plan *p, int s, double t, double h) {
-    int st = p->do_step[s](p->comp[s], t, h, 1);
+    int st = flush_both(p, s, t);
+    if (st) return st;
+    st = p->do_step[s](p->comp[s], t, h, 1);
     changed(p, s, 1);
     return st > 1 ? fail(p, s, "fmi2DoStep", t, st) : 0;
 }
 
-/* A slave's inputs at the end of its step, for outputs with feedthrough: one set call. */
-static int inputs_at_end(plan *p, int s, double h, double t) {
-    int j, m = 0;
+/* A slave's inputs at the end of its step, for outputs with feedthrough. */
+static void inputs_at_end(plan *p, int s, double h) {
+    int j;
     for (j = 0; j < p->into_count[s]; j++) {
         int k = p->into_links[p->into_start[s] + j];
-        if (p->l_rate[k] != 0.0) m = queue(p, m, k, 0, p->l_last[k] + p->l_rate[k] * h);
+        if (p->l_rate[k] != 0.0) write_link(p, k, 0, p->l_last[k] + p->l_rate[k] * h);
     }
-    return set_queued(p, s, 0, m, t);
 }
 
-/* The values of every source of slave s's refresh that is already at t + h, one get call
- * per source; read_link then finds them fresh. */
-static int prefetch(plan *p, int s, double t) {
-    int g, j, m, st;
-    for (g = p->pre_start[s]; g < p->pre_start[s] + p->pre_count[s]; g++) {
-        int src = p->g_src[g];
-        if (!p->advanced[src]) continue;
-        for (j = 0, m = 0; j < p->g_count[g]; j++) {
-            int k = p->g_links[p->g_start[g] + j];
-            if (p->l_seen[k] == p->version[src] || (p->l_dst[k] != s && p->advanced[p->l_dst[k]])) continue;
-            p->pick[m] = k;
-            p->pick_vr[m++] = p->l_src_vr[k];
-        }
-        if (m == 0) continue;
-        if ((st = p->get_real[src](p->comp[src], p->pick_vr, (size_t)m, p->buf)) > 1)
-            return fail(p, src, "fmi2GetReal", t, st);
-        for (j = 0; j < m; j++) {
-            p->l_raw[p->pick[j]] = p->buf[j];
-            p->l_seen[p->pick[j]] = p->version[src];
-        }
+/* The values of group g of slave s's refresh that its source has changed since their last
+ * get, in one call; a link into a slave already stepped is passed over like the refresh does. */
+static int fetch_group(plan *p, int g, int s, double t) {
+    int j, m = 0, st, src = p->g_src[g];
+    if ((st = flush(p, src, t))) return st;
+    for (j = 0; j < p->g_count[g]; j++) {
+        int k = p->g_links[p->g_start[g] + j];
+        if (p->l_seen[k] == p->version[src] || (p->l_dst[k] != s && p->advanced[p->l_dst[k]])) continue;
+        p->f_pick[m] = k;
+        p->f_vr[m++] = p->l_src_vr[k];
     }
+    if (m == 0) return 0;
+    if ((st = p->get_real[src](p->comp[src], p->f_vr, (size_t)m, p->f_buf)) > 1)
+        return fail(p, src, "fmi2GetReal", t, st);
+    for (j = 0; j < m; j++) {
+        p->l_raw[p->f_pick[j]] = p->f_buf[j];
+        p->l_seen[p->f_pick[j]] = p->version[src];
+    }
+    return 0;
+}
+
+/* Link k at position pos of slave s's refresh: a source changed since its last get gives
+ * the values of its whole group at once (one call, not one per link). */
+static inline int refresh_read(plan *p, int s, int pos, double *v, double t) {
+    int k = p->gs_links[pos], src = p->l_src[k], rc;
+    if ((rc = flush(p, src, t))) return rc;
+    if (p->l_seen[k] != p->version[src] && (rc = fetch_group(p, p->gs_group[pos], s, t))) return rc;
+    *v = p->l_factor[k] * p->l_raw[k] + p->l_offset[k];
     return 0;
 }
 
@@ -263,31 +298,34 @@ static int gauss_seidel(plan *p, long n, double t) {
     int i, j, k, rc;
     for (i = 0; i < p->n_slaves; i++) p->advanced[i] = 0;
     for (i = 0; i < p->n_slaves; i++) {
-        int s = p->gs_order[i], pending = 0;
+        int s = p->gs_order[i];
         double h = p->step_multiple[s] * p->h;
         if (!due(p, s, n)) continue;
-        if ((rc = prefetch(p, s, t))) return rc;
+        /* sources already at t + h first: nothing the refresh sets changes them */
+        for (j = p->pre_start[s]; j < p->pre_start[s] + p->pre_count[s]; j++)
+            if (p->advanced[p->g_src[j]] && (rc = fetch_group(p, j, s, t))) return rc;
         for (j = 0; j < p->gs_count[s]; j++) {
             double v;
-            k = p->gs_links[p->gs_start[s] + j];
+            int pos = p->gs_start[s] + j;
+            k = p->gs_links[pos];
             if (p->l_dst[k] == s && p->extrapolate && p->can_interpolate[s]) {
                 /* a source already at t + h is interpolated to its new value */
                 if (p->advanced[p->l_src[k]]) {
                     double rate;
-                    if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, p->l_last[k], t))) return rc;
+                    if ((rc = refresh_read(p, s, pos, &v, t))) return rc;
+                    write_link(p, k, 0, p->l_last[k]);
                     rate = (v - p->l_last[k]) / h;
                     p->l_rate[k] = rate;
-                    /* set in one call just before the step: a rate changes nothing a get returns */
-                    pending = queue(p, pending, k, 1, rate);
+                    write_link(p, k, 1, rate);
                 }
             } else if (p->l_dst[k] == s || !p->advanced[p->l_dst[k]]) {
-                if ((rc = read_link(p, k, &v, t)) || (rc = write_value(p, k, v, t))) return rc;
+                if ((rc = refresh_read(p, s, pos, &v, t))) return rc;
+                write_link(p, k, 0, v);
             }
         }
-        if ((rc = set_queued(p, s, 1, pending, t))) return rc;
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
-        if (p->extrapolate && (rc = inputs_at_end(p, s, h, t))) return rc;
+        if (p->extrapolate) inputs_at_end(p, s, h);
     }
     return 0;
 }
@@ -305,7 +343,7 @@ int cosim_run_fixed_step(plan *p) {
             if ((rc = sample(p, row++, t))) return rc;
             until_sample = p->every - 1;
         }
-        if (n == p->n_steps) break;
+        if (n == p->n_steps) return flush_all(p, t);
         if (p->gauss_seidel) {
             if ((rc = gauss_seidel(p, n, t))) return rc;
         } else {
