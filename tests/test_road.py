@@ -356,11 +356,12 @@ def _steps(inst, n_steps, h, names):
 def test_a_reset_or_restored_road_is_the_road_of_its_parameters(fmus):
     # the runtime keeps a road's grid across fmi2Reset while the parameters stay the same
     # (sweeps reset between points); each of a real, an integer and a string changed after
-    # a reset, and an FMU state taken under other parameters, must give that road exactly
+    # a reset, and an FMU state (also serialized) taken under other parameters, strings
+    # included, must give that road exactly
     names, n, h = ["FL.z", "RR.z", "FL.dz"], 400, 1e-3
     base = {"random.seed": 42, "random.period": 500.0, "random.harmonics": 200}
-    cases = [base, base, {**base, "profile": "power_law"}, {**base, "random.tracks": "independent"},
-             {**base, "iso.Gd_n0": 1e-4, "iso.class": 0}, {**base, "random.seed": 43}]
+    cases = [base, base, {**base, "random.seed": 43}, {**base, "iso.Gd_n0": 1e-4, "iso.class": 0},
+             {**base, "profile": "power_law"}, {**base, "random.tracks": "independent"}]
     fresh = [run_cs(fmus["Road"], values, n, h, names) for values in cases]
     assert all(f.tobytes() != fresh[0].tobytes() for f in fresh[2:])  # each change is another road
     inst = Instance(fmus["Road"])
@@ -372,9 +373,17 @@ def test_a_reset_or_restored_road_is_the_road_of_its_parameters(fmus):
             inst.fmu.setupExperiment(startTime=0.0)
             inst.start(values)
             assert _steps(inst, n, h, names).tobytes() == expected.tobytes(), values
-        inst.fmu.setFMUstate(saved)  # taken under ``base``; the instance last ran seed 43
+        blob = inst.fmu.serializeFMUstate(saved)
+        inst.fmu.setFMUstate(saved)  # taken under ``base``; the instance last ran independent tracks
         assert _steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
         inst.fmu.freeFMUstate(saved)
+        inst.fmu.reset()
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.start(cases[-1])
+        restored = inst.fmu.deSerializeFMUstate(blob)  # the strings travel with the state too
+        inst.fmu.setFMUstate(restored)
+        assert _steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
+        inst.fmu.freeFMUstate(restored)
     finally:
         inst.close()
 

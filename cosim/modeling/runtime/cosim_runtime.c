@@ -23,6 +23,7 @@ typedef struct {
     double time, h_adaptive, last_update;
     double *r, *du;
     int *i, *b;
+    char **s;          /* owned copies of the strings (parameters a state holds too) */
 } Snapshot;
 
 #define SNAPSHOT_MAGIC 0x43534d31u /* "CSM1" */
@@ -639,6 +640,11 @@ static void snapshot_free(cosim_instance *m, Snapshot *s) {
     release(m, s->du);
     release(m, s->i);
     release(m, s->b);
+    if (s->s) {
+        int k;
+        for (k = 0; k < INFO.n_string; k++) release(m, s->s[k]);
+        release(m, s->s);
+    }
     release(m, s);
 }
 
@@ -651,14 +657,23 @@ static Snapshot *snapshot_new(cosim_instance *m) {
     s->du = (double *)alloc(m, INFO.n_inputs, sizeof(double));
     s->i = (int *)alloc(m, INFO.n_int, sizeof(int));
     s->b = (int *)alloc(m, INFO.n_bool, sizeof(int));
-    if (!s->r || !s->du || !s->i || !s->b) {
+    s->s = (char **)alloc(m, INFO.n_string, sizeof(char *));
+    if (s->s) memset(s->s, 0, sizeof(char *) * (INFO.n_string > 0 ? INFO.n_string : 1));
+    if (!s->r || !s->du || !s->i || !s->b || !s->s) {
         snapshot_free(m, s);
         return NULL;
     }
     return s;
 }
 
-static void snapshot_take(cosim_instance *m, Snapshot *s) {
+static int snapshot_take(cosim_instance *m, Snapshot *s) {
+    int k;
+    for (k = 0; k < INFO.n_string; k++) {
+        char *copy = copy_string(m, m->v.s[k]);
+        if (!copy) return CR_ERROR;
+        release(m, s->s[k]);
+        s->s[k] = copy;
+    }
     s->state = m->state;
     s->time = m->v.time;
     s->h_adaptive = m->h_adaptive;
@@ -667,6 +682,7 @@ static void snapshot_take(cosim_instance *m, Snapshot *s) {
     memcpy(s->du, m->du, sizeof(double) * INFO.n_inputs);
     memcpy(s->i, m->v.i, sizeof(int) * INFO.n_int);
     memcpy(s->b, m->v.b, sizeof(int) * INFO.n_bool);
+    return CR_OK;
 }
 
 int cr_get_state(cosim_instance *m, const char *fn, void **state) {
@@ -675,15 +691,25 @@ int cr_get_state(cosim_instance *m, const char *fn, void **state) {
     s = (Snapshot *)*state;
     if (s && s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
     if (!s) s = snapshot_new(m);
-    if (!s) return cr_fail(m, "%s: out of memory", fn);
-    snapshot_take(m, s);
+    if (!s || snapshot_take(m, s) != CR_OK) {
+        if (s != (Snapshot *)*state) snapshot_free(m, s);
+        return cr_fail(m, "%s: out of memory", fn);
+    }
     *state = s;
     return CR_OK;
 }
 
 int cr_set_state(cosim_instance *m, const char *fn, void *state) {
     Snapshot *s = (Snapshot *)state;
+    int k;
     if (!s || s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
+    for (k = 0; k < INFO.n_string; k++) {
+        char *copy = copy_string(m, s->s[k]);
+        if (!copy) return cr_fail(m, "%s: out of memory", fn);
+        release(m, m->strings[k]);
+        m->strings[k] = copy;
+        m->v.s[k] = copy;
+    }
     m->state = s->state;
     m->v.time = s->time;
     m->h_adaptive = s->h_adaptive;
@@ -709,7 +735,8 @@ int cr_free_state(cosim_instance *m, const char *fn, void **state) {
 }
 
 /* Serialized layout: header of ints (magic, GUID hash, counts, state), then the
- * doubles (time, step, last update, reals, input derivatives), then ints and booleans. */
+ * doubles (time, step, last update, reals, input derivatives), then ints and booleans,
+ * then each string with its terminating NUL. */
 #define SER_HEADER 7
 
 static unsigned guid_hash(void) {
@@ -719,20 +746,35 @@ static unsigned guid_hash(void) {
     return h;
 }
 
-size_t cr_serialized_size(void) {
+static size_t fixed_size(void) {
     return SER_HEADER * sizeof(int) + (3 + INFO.n_real + INFO.n_inputs) * sizeof(double) +
            (INFO.n_int + INFO.n_bool) * sizeof(int);
 }
 
+static size_t serialized_size(const Snapshot *s) {
+    size_t n = fixed_size();
+    int k;
+    for (k = 0; k < INFO.n_string; k++) n += strlen(s->s[k]) + 1;
+    return n;
+}
+
+int cr_serialized_size(cosim_instance *m, const char *fn, void *state, size_t *size) {
+    Snapshot *s = (Snapshot *)state;
+    if (!s || s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
+    if (!size) return cr_fail(m, "%s: size pointer is NULL", fn);
+    *size = serialized_size(s);
+    return CR_OK;
+}
+
 int cr_serialize(cosim_instance *m, const char *fn, void *state, char *buffer, size_t size) {
     Snapshot *s = (Snapshot *)state;
-    int header[SER_HEADER];
+    int header[SER_HEADER], k;
     char *p = buffer;
     if (!s || s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
     if (!buffer) return cr_fail(m, "%s: serializedState is NULL", fn);
-    if (size < cr_serialized_size())
+    if (size < serialized_size(s))
         return cr_fail(m, "%s: buffer of %lu bytes is smaller than the %lu needed", fn, (unsigned long)size,
-                       (unsigned long)cr_serialized_size());
+                       (unsigned long)serialized_size(s));
     header[0] = (int)SNAPSHOT_MAGIC;
     header[1] = (int)guid_hash();
     header[2] = INFO.n_real;
@@ -755,6 +797,12 @@ int cr_serialize(cosim_instance *m, const char *fn, void *state, char *buffer, s
     memcpy(p, s->i, sizeof(int) * INFO.n_int);
     p += sizeof(int) * INFO.n_int;
     memcpy(p, s->b, sizeof(int) * INFO.n_bool);
+    p += sizeof(int) * INFO.n_bool;
+    for (k = 0; k < INFO.n_string; k++) {
+        size_t n = strlen(s->s[k]) + 1;
+        memcpy(p, s->s[k], n);
+        p += n;
+    }
     return CR_OK;
 }
 
@@ -771,14 +819,14 @@ static int valid_snapshot(const Snapshot *s) {
 }
 
 int cr_deserialize(cosim_instance *m, const char *fn, const char *buffer, size_t size, void **state) {
-    int header[SER_HEADER];
+    int header[SER_HEADER], k;
     const char *p = buffer;
     Snapshot *s;
     if (!state || (!buffer && size > 0))
         return cr_fail(m, "%s: NULL %s", fn, state ? "serializedState" : "FMUstate pointer");
-    if (size != cr_serialized_size())
-        return cr_fail(m, "%s: %lu bytes given, a state of %s has %lu", fn, (unsigned long)size, INFO.model_name,
-                       (unsigned long)cr_serialized_size());
+    if (size < fixed_size() + (size_t)INFO.n_string)
+        return cr_fail(m, "%s: %lu bytes given, a state of %s has at least %lu", fn, (unsigned long)size,
+                       INFO.model_name, (unsigned long)(fixed_size() + (size_t)INFO.n_string));
     memcpy(header, p, sizeof header);
     p += sizeof header;
     if (header[0] != (int)SNAPSHOT_MAGIC || header[1] != (int)guid_hash() || header[2] != INFO.n_real ||
@@ -800,8 +848,18 @@ int cr_deserialize(cosim_instance *m, const char *fn, const char *buffer, size_t
     memcpy(s->i, p, sizeof(int) * INFO.n_int);
     p += sizeof(int) * INFO.n_int;
     memcpy(s->b, p, sizeof(int) * INFO.n_bool);
+    p += sizeof(int) * INFO.n_bool;
+    for (k = 0; k < INFO.n_string; k++) {
+        const char *end = memchr(p, 0, (size_t)(buffer + size - p));
+        if (!end) break; /* damaged: caught below */
+        if (!(s->s[k] = copy_string(m, p))) {
+            snapshot_free(m, s);
+            return cr_fail(m, "%s: out of memory", fn);
+        }
+        p = end + 1;
+    }
     /* a damaged buffer must not become a state that reports NaN or an impossible FMI state */
-    if (!valid_snapshot(s)) {
+    if (k < INFO.n_string || p != buffer + size || !valid_snapshot(s)) {
         snapshot_free(m, s);
         return cr_fail(m, "%s: the data is not a serialized state of %s (damaged values)", fn, INFO.model_name);
     }

@@ -119,7 +119,7 @@ int cr_set_string(cosim_instance *m, const char *fn, unsigned vr, const char *s)
 int cr_get_state(cosim_instance *m, const char *fn, void **state);
 int cr_set_state(cosim_instance *m, const char *fn, void *state);
 int cr_free_state(cosim_instance *m, const char *fn, void **state);
-size_t cr_serialized_size(void);
+int cr_serialized_size(cosim_instance *m, const char *fn, void *state, size_t *size);
 int cr_serialize(cosim_instance *m, const char *fn, void *state, char *buffer, size_t size);
 int cr_deserialize(cosim_instance *m, const char *fn, const char *buffer, size_t size, void **state);
 

@@ -213,10 +213,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     GUARD("fmi2SerializedFMUstateSize", ST_ANY_ALIVE, -1);
-    (void)FMUstate;
-    if (!size) return (fmi2Status)cr_fail(m, "fmi2SerializedFMUstateSize: size pointer is NULL");
-    *size = cr_serialized_size();
-    return fmi2OK;
+    return (fmi2Status)cr_serialized_size(m, "fmi2SerializedFMUstateSize", FMUstate, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {

@@ -431,9 +431,7 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     GUARD("fmi3SerializedFMUStateSize", ST_ANY_ALIVE, -1);
-    (void)FMUState;
-    *size = cr_serialized_size();
-    return fmi3OK;
+    return (fmi3Status)cr_serialized_size(m, "fmi3SerializedFMUStateSize", FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
