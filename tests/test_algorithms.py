@@ -215,14 +215,39 @@ def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, e
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
-    system = vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4, "speed": 20.0},
-                            evaluation=False, stop_time=0.2)
+    system = vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4, "speed": 20.0}, stop_time=0.2)
     resolved = resolve(system, fmu_dir)
-    record = ["body.heave.a", "body.pitch.a", "FL.travel", "RR_tire.tire.F"]
-    slow = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record, fast=False)
-    fast = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record, fast=True)
+    # every output of every component, the evaluation's (a sink fed by all corners) included
+    slow = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), fast=False)
+    fast = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), fast=True)
     assert np.abs(slow["body.heave.a"]).max() > 1e-3  # the road moves the body
-    assert np.array_equal(slow.values, fast.values)
+    assert any(c.startswith("eval.") for c in slow.columns)
+    assert slow.shape == fast.shape and np.array_equal(slow.values, fast.values, equal_nan=True)
+
+
+def test_gauss_seidel_steps_every_slave_after_those_that_feed_it_outside_a_cycle(fmu_dir):
+    from fmus.vehicles import layout
+    from orchestrator.systems import vehicle_system
+
+    resolved = resolve(vehicle_system(layout.full_vehicle("QuarterCar"), stop_time=0.01), fmu_dir)
+    ex = Execution.create(resolved)
+    try:
+        order = [s.name for s in algorithms.step_order(ex)]
+        feeds = {(l.src.name, l.dst.name) for l in ex.links if l.src is not l.dst}
+        reach = {(a, b) for a, b in feeds}
+        while True:  # transitive closure: who reaches whom
+            more = {(a, d) for a, b in reach for c, d in reach if b == c} - reach
+            if not more:
+                break
+            reach |= more
+        for a, b in feeds:
+            if (b, a) not in reach:  # a feeds b and b does not feed back: a steps first
+                assert order.index(a) < order.index(b), (a, b, order)
+        # the evaluation, fed by the whole vehicle and feeding nothing, steps last: every
+        # input it takes is at t + h (a depth-first order had put it among the corners)
+        assert order[-1] == "eval" and order[0] == "road" and sorted(order) == sorted(ex.slaves)
+    finally:
+        ex.free()
 
 
 def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_are_set(fmu_dir):

@@ -232,23 +232,71 @@ def make(name: str, step_size: float, extrapolate: bool = True, tolerance: float
 
 
 def step_order(ex: Execution) -> list[Slave]:
-    """Gauss-Seidel order: sources before the slaves they feed; a cycle is cut where it is met."""
+    """Gauss-Seidel order: sources before the slaves they feed.  Slaves that feed each other
+    (a cycle) step in depth-first order from where the cycle is entered, and a group that
+    another feeds steps after it, so a sink such as an evaluation takes every input new."""
     feeds = {name: [] for name in ex.slaves}
     fed = {name: 0 for name in ex.slaves}
     for link in ex.links:
         if link.src is not link.dst and link.dst.name not in feeds[link.src.name]:
             feeds[link.src.name].append(link.dst.name)
             fed[link.dst.name] += 1
-    order, seen = [], set()
+    visited, seen = [], set()
 
     def visit(name):
         if name in seen:
             return
         seen.add(name)
-        order.append(ex.slaves[name])
+        visited.append(name)
         for nxt in feeds[name]:
             visit(nxt)
 
     for name in sorted(ex.slaves, key=lambda n: fed[n]):  # start where nothing feeds in
         visit(name)
+    group = _cycles(feeds)
+    # the groups in topological order, ties (and the slaves within a group) as visited
+    rank = {name: k for k, name in enumerate(visited)}
+    members: dict[int, list[str]] = {}
+    for name in visited:
+        members.setdefault(group[name], []).append(name)
+    after = {g: set() for g in members}  # groups that feed g
+    for src, dsts in feeds.items():
+        for dst in dsts:
+            if group[src] != group[dst]:
+                after[group[dst]].add(group[src])
+    order, placed = [], set()
+    while len(placed) < len(members):
+        ready = [g for g in members if g not in placed and after[g] <= placed]
+        g = min(ready, key=lambda g: rank[members[g][0]])
+        placed.add(g)
+        order += [ex.slaves[name] for name in members[g]]
     return order
+
+
+def _cycles(feeds: dict[str, list[str]]) -> dict[str, int]:
+    """Strongly connected components (Tarjan): the group number of each slave."""
+    index, low, stack, on_stack, group = {}, {}, [], set(), {}
+
+    def connect(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in feeds[v]:
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            g = len(set(group.values()))
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group[w] = g
+                if w == v:
+                    break
+
+    for v in feeds:
+        if v not in index:
+            connect(v)
+    return group
