@@ -97,17 +97,22 @@ class Instance:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
+def steps(inst, n_steps, h, names):
+    """Outputs of a started instance at t_k = k h, k = 0..n_steps (time never accumulated)."""
+    out = np.empty((n_steps + 1, len(names)))
+    out[0] = inst.get(names)
+    for k in range(n_steps):
+        inst.fmu.doStep(k * h, h)
+        out[k + 1] = inst.get(names)
+    return out
+
+
 def run_cs(path, values, n_steps, h, names):
-    """Outputs at t_k = k h, k = 0..n_steps (time never accumulated)."""
+    """Outputs of a new instance with ``values`` at t_k = k h, k = 0..n_steps."""
     inst = Instance(path)
     try:
         inst.start(values)
-        out = np.empty((n_steps + 1, len(names)))
-        out[0] = inst.get(names)
-        for k in range(n_steps):
-            inst.fmu.doStep(k * h, h)
-            out[k + 1] = inst.get(names)
-        return out
+        return steps(inst, n_steps, h, names)
     finally:
         inst.close()
 
@@ -344,15 +349,6 @@ def test_same_seed_same_road_bit_for_bit_other_seed_other_road(fmus):
     assert np.sqrt(np.mean((a - c) ** 2)) > 0.5 * np.sqrt(np.mean(a**2))
 
 
-def _steps(inst, n_steps, h, names):
-    out = np.empty((n_steps + 1, len(names)))
-    out[0] = inst.get(names)
-    for k in range(n_steps):
-        inst.fmu.doStep(k * h, h)
-        out[k + 1] = inst.get(names)
-    return out
-
-
 def test_a_reset_or_restored_road_is_the_road_of_its_parameters(fmus):
     # the runtime keeps a road's grid across fmi2Reset while the parameters stay the same
     # (sweeps reset between points); each of a real, an integer and a string changed after
@@ -372,17 +368,17 @@ def test_a_reset_or_restored_road_is_the_road_of_its_parameters(fmus):
             inst.fmu.reset()
             inst.fmu.setupExperiment(startTime=0.0)
             inst.start(values)
-            assert _steps(inst, n, h, names).tobytes() == expected.tobytes(), values
+            assert steps(inst, n, h, names).tobytes() == expected.tobytes(), values
         blob = inst.fmu.serializeFMUstate(saved)
         inst.fmu.setFMUstate(saved)  # taken under ``base``; the instance last ran independent tracks
-        assert _steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
+        assert steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
         inst.fmu.freeFMUstate(saved)
         inst.fmu.reset()
         inst.fmu.setupExperiment(startTime=0.0)
         inst.start(cases[-1])
         restored = inst.fmu.deSerializeFMUstate(blob)  # the strings travel with the state too
         inst.fmu.setFMUstate(restored)
-        assert _steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
+        assert steps(inst, n, h, names).tobytes() == fresh[0].tobytes()
         inst.fmu.freeFMUstate(restored)
     finally:
         inst.close()
