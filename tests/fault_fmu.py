@@ -6,14 +6,9 @@ many seconds in every step, so a test can act while a point runs. A test fixture
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import zipfile
 from pathlib import Path
 
-import fmpy
-import pytest
+import c_fmu
 
 MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="Faulty" guid="{5f0c2b8e-1d8e-4c1e-9a51-2f8d7c0e4a11}"
@@ -87,45 +82,12 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boo
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { *v = ((S *)c)->time; return fmi2OK; }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { *v = fmi2OK; return fmi2OK; }
 
-#define NOT_PROVIDED(decl) decl { return fmi2Error; }
-NOT_PROVIDED(fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]))
-NOT_PROVIDED(fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]))
-NOT_PROVIDED(fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]))
-NOT_PROVIDED(fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]))
-NOT_PROVIDED(fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]))
-NOT_PROVIDED(fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]))
-NOT_PROVIDED(fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st))
-NOT_PROVIDED(fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st))
-NOT_PROVIDED(fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st))
-NOT_PROVIDED(fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n))
-NOT_PROVIDED(fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n))
-NOT_PROVIDED(fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st))
-NOT_PROVIDED(fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-             const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]))
-NOT_PROVIDED(fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-             const fmi2Integer o[], const fmi2Real v[]))
-NOT_PROVIDED(fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-             const fmi2Integer o[], fmi2Real v[]))
-NOT_PROVIDED(fmi2Status fmi2CancelStep(fmi2Component c))
-NOT_PROVIDED(fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v))
-NOT_PROVIDED(fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v))
 """
 
 
 def build(folder: Path) -> Path:
     """Faulty.fmu in ``folder`` (skips the test without a C compiler)."""
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        pytest.skip(f"building the test FMU needs a C compiler ('{cc}')")
-    (folder / "faulty.c").write_text(SOURCE)
-    lib = folder / "Faulty.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(folder / "faulty.c"), "-o", str(lib)], check=True, capture_output=True)
-    fmu = folder / "Faulty.fmu"
-    with zipfile.ZipFile(fmu, "w") as zf:
-        zf.writestr("modelDescription.xml", MODEL_DESCRIPTION)
-        zf.write(lib, f"binaries/{fmpy.platform}/Faulty{fmpy.sharedLibraryExtension}")
-    return fmu
+    return c_fmu.build(folder, "Faulty", MODEL_DESCRIPTION, SOURCE)
 
 
 def system_file(folder: Path, fmu: Path, stop_time: float = 0.1, step_size: float = 0.01) -> Path:
