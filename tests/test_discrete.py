@@ -7,6 +7,7 @@ import pytest
 import sympy as sp
 from fmi_helpers import Instance
 from fmpy import simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from cosim import DeclarationError, Model, export
@@ -121,4 +122,20 @@ def test_step_constants_follow_the_step_size_and_the_parameters(lowpass_fmu):
     inst.set("u", 1.0)
     inst.fmu.doStep(0.0, 1e-3)
     assert inst.get("y") == pytest.approx(1 - math.exp(-1e-3 / (2 * TAU)), rel=1e-12)
+    inst.free()
+
+
+def test_a_discrete_state_that_overflows_fails_the_step_naming_it(tmp_path):
+    m = Model("Grower", "a discrete state multiplied by a gain every step")
+    gain = m.parameter("gain", 10.0, min=0.0, max=1e300, description="factor per step")
+    other = m.discrete("other", output=True, description="stays at its start value")
+    d = m.discrete("d", output=True, start=1.0, description="grows by the gain every step")
+    m.update(other, other)
+    m.update(d, gain * d)
+    inst = Instance(export(m, tmp_path).path, "CS", start_values={"gain": 1e200}).start()
+    inst.fmu.doStep(0.0, 1e-3)  # 1e200: finite
+    assert inst.get("d") == 1e200
+    with pytest.raises(FMICallException):
+        inst.fmu.doStep(1e-3, 1e-3)  # 1e400 overflows: an error status, not a state of inf
+    assert "discrete state 'd' is infinite at t = " in inst.log
     inst.free()

@@ -8,6 +8,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -171,6 +172,18 @@ static int ensure_extension(cosim_instance *m) {
     return CR_OK;
 }
 
+/* 1 if no x[k] is infinite or NaN: an exponent of all ones, tested without a branch per
+ * value so that long runs (an evaluation's hundreds of filter states) vectorize. */
+static int all_finite(const double *x, int n) {
+    uint64_t bad = 0, u;
+    int k;
+    for (k = 0; k < n; k++) {
+        memcpy(&u, &x[k], sizeof u);
+        bad |= (((u >> 52) & 0x7ff) + 1) >> 11;
+    }
+    return bad == 0;
+}
+
 static int check_finite(cosim_instance *m, const int *vrs, int n, const char *what) {
     int k;
     for (k = 0; k < n; k++) {
@@ -245,13 +258,6 @@ static void rhs(cosim_instance *m, double t0, double t, const double *x, double 
     m->v.time = t;
     cosim_derivatives(&m->v);
     for (k = 0; k < INFO.n_states; k++) dx[k] = m->v.r[INFO.derivative_vr[k]];
-}
-
-static int all_finite(const double *x, int n) {
-    int k;
-    for (k = 0; k < n; k++)
-        if (!isfinite(x[k])) return 0;
-    return 1;
 }
 
 /* Classic RK4 with equal substeps; substep k starts at t0 + k*dt exactly. */
@@ -466,6 +472,9 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
         m->role[INFO.computed_vr[k]] = ROLE_COMPUTED;
         m->role_index[INFO.computed_vr[k]] = k;
     }
+    m->discrete_base = INFO.n_discrete > 0 ? INFO.discrete_vr[0] : -1;
+    for (k = 1; k < INFO.n_discrete; k++)
+        if (INFO.discrete_vr[k] != INFO.discrete_vr[0] + k) m->discrete_base = -1;
     load_start_values(m);
     m->state = ST_INSTANTIATED;
     return m;
@@ -1005,6 +1014,17 @@ int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[]
     return status;
 }
 
+/* The discrete states after a step: one copy when their value references are consecutive,
+ * as declarations give them. */
+static void store_discrete(cosim_instance *m) {
+    int k;
+    if (m->discrete_base >= 0) {
+        memcpy(&m->v.r[m->discrete_base], m->next, sizeof(double) * INFO.n_discrete);
+        return;
+    }
+    for (k = 0; k < INFO.n_discrete; k++) m->v.r[INFO.discrete_vr[k]] = m->next[k];
+}
+
 int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
     int k, rc = 0;
     if (!(h > 0) || !isfinite(h)) return cr_fail(m, "%s: communication step size must be positive, got %g", fn, h);
@@ -1026,7 +1046,7 @@ int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
         else rc = step_rk4(m, t0, h);
     }
     for (k = 0; k < INFO.n_inputs; k++) m->v.r[INFO.input_vr[k]] = m->u0[k];
-    for (k = 0; k < INFO.n_discrete; k++) m->v.r[INFO.discrete_vr[k]] = m->next[k];
+    store_discrete(m);
     m->v.time = t0 + h;
     m->last_update = m->v.time;
     invalidate(m);
@@ -1042,7 +1062,9 @@ int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
         }
         return cr_fail_hard(m, "%s: a state became non-finite during the step from t = %.17g s", INFO.model_name, t0);
     }
-    if (check_finite(m, INFO.discrete_vr, INFO.n_discrete, "discrete state") != CR_OK) return CR_ERROR;
+    if (!all_finite(m->next, INFO.n_discrete) &&
+        check_finite(m, INFO.discrete_vr, INFO.n_discrete, "discrete state") != CR_OK)
+        return CR_ERROR;
     /* outputs and derivatives are evaluated (and checked) when read: a master usually sets
      * new inputs first, which would make them stale */
     return CR_OK;
@@ -1056,10 +1078,11 @@ int cr_completed_integrator_step(cosim_instance *m) {
         /* the integrator's step is the discrete step here: update from the values at its end */
         int k;
         cosim_discrete_update(&m->v, m->v.time - m->last_update, m->next);
-        for (k = 0; k < INFO.n_discrete; k++) m->v.r[INFO.discrete_vr[k]] = m->next[k];
+        store_discrete(m);
         m->last_update = m->v.time;
         invalidate(m);
-        return check_finite(m, INFO.discrete_vr, INFO.n_discrete, "discrete state");
+        return all_finite(m->next, INFO.n_discrete) ? CR_OK
+                                                    : check_finite(m, INFO.discrete_vr, INFO.n_discrete, "discrete state");
     }
     return CR_OK;
 }

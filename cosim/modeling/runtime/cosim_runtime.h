@@ -70,6 +70,7 @@ struct cosim_instance {
 
     double *work;              /* integrator workspace */
     double *next;              /* discrete states after the current step */
+    int discrete_base;         /* value reference of the first discrete state if all are consecutive, else -1 */
     double last_update;        /* time of the last discrete update (Model Exchange) */
     double h_sub;              /* RK4 substep bound actually used [s] */
     double h_adaptive;         /* last accepted Dormand-Prince step [s] */
