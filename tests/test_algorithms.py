@@ -77,6 +77,21 @@ def test_compiled_loop_equals_the_python_loop_bit_for_bit(rig, name, extrapolate
     assert np.array_equal(slow.values, fast.values)
 
 
+@pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("gauss-seidel", False), ("jacobi", True)])
+def test_compiled_loop_equals_the_python_loop_bit_for_bit_in_multirate(rig, name, extrapolate):
+    # values written to a slave that does not step this time wait in the compiled loop until
+    # it steps or is read; the Python loop sets them at once
+    system = load_system(QUARTER_CAR)
+    system.components["body"].step_multiple = 2
+    system.components["car"].step_multiple = 3
+    multirate = resolve(system, rig.fmus["car"].parent)
+    record = ["body.body.a", "car.hub.z", "tire.tire.F", "car.travel"]
+    slow, fast = (simulate(multirate, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record,
+                           fast=fast, stop_time=0.5) for fast in (False, True))
+    assert np.abs(slow["tire.tire.F"].diff()).max() > 0  # the road moves the tire
+    assert np.array_equal(slow.values, fast.values)
+
+
 def test_same_ssp_in_ecos_and_here_agrees_to_1e9(rig, tmp_path, fmu_dir):
     ecospy = require_ecospy()
     from cosim.systems.ssp import write_ssp

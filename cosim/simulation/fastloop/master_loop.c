@@ -64,7 +64,7 @@ typedef struct {
     double *l_raw, *l_raw_rate;                /* per link: what that get returned */
     double *l_held, *l_held_rate;              /* per link: what the destination input holds */
     int *l_holds;                              /* bit 0: l_held known, bit 1: l_held_rate known */
-    int *pick;                                 /* scratch, as long as the longest batch */
+    int *pick;                                 /* scratch of the exchange's gets, as long as the longest batch */
     unsigned *pick_vr;
 
     /* Values and rates written to an input wait until something could see them (a value:
@@ -169,6 +169,8 @@ static int flush_all(plan *p, double t) {
     return 0;
 }
 
+/* Link k's value v (rates: its rate) waits for its destination's next set call, unless the
+ * input holds it already. */
 static inline void write_link(plan *p, int k, int rates, double v) {
     int d = p->l_dst[k], queued = 1 << rates, active = 4 << rates;
     if ((p->l_holds[k] & (1 << rates)) && same(rates ? p->l_held_rate[k] : p->l_held[k], v)) {
