@@ -123,32 +123,25 @@ static inline void changed(plan *p, int s, int values) {
     p->rate_version[s]++;
 }
 
-/* The values (rates) waiting for slave d, in one set call. */
+/* The values (rates) waiting for slave d, in one set call.  The inputs are taken to hold
+ * them before the call: if it fails, the run ends there. */
 static int set_waiting(plan *p, int d, int rates, double t) {
-    int j, m = 0, st, queued = 1 << rates, active = 4 << rates;
+    int j, m = 0, st, queued = 1 << rates, active = 4 << rates, holds = 1 << rates;
     const int *w = p->waiting[rates] + p->in_start[d];
+    double *held = rates ? p->l_held_rate : p->l_held, *wait = p->l_wait[rates];
     for (j = 0; j < p->n_waiting[rates][d]; j++) {
-        int k = w[j];
-        if (!(p->l_pending[k] & active)) { /* cancelled */
-            p->l_pending[k] &= ~queued;
-            continue;
-        }
-        p->f_pick[m] = k;
+        int k = w[j], bits = p->l_pending[k];
+        p->l_pending[k] = bits & ~(queued | active);
+        if (!(bits & active)) continue; /* cancelled */
         p->f_vr[m] = p->l_dst_vr[k];
-        p->f_buf[m++] = p->l_wait[rates][k];
+        p->f_buf[m++] = held[k] = wait[k];
+        p->l_holds[k] |= holds;
     }
     p->n_waiting[rates][d] = 0;
     if (m == 0) return 0;
     st = rates ? p->set_rid[d](p->comp[d], p->f_vr, (size_t)m, p->ones, p->f_buf)
                : p->set_real[d](p->comp[d], p->f_vr, (size_t)m, p->f_buf);
     if (st > 1) return fail(p, d, rates ? "fmi2SetRealInputDerivatives" : "fmi2SetReal", t, st);
-    for (j = 0; j < m; j++) {
-        int k = p->f_pick[j];
-        p->l_pending[k] &= ~(queued | active);
-        if (rates) p->l_held_rate[k] = p->f_buf[j];
-        else p->l_held[k] = p->f_buf[j];
-        p->l_holds[k] |= 1 << rates;
-    }
     changed(p, d, !rates);
     return 0;
 }
