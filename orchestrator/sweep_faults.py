@@ -1,4 +1,6 @@
 """Points whose worker died while running them: found, run once more, then recorded failed.
+A point that ran longer than the sweep's ``point_timeout`` had its worker end itself; it is
+recorded failed at once.
 
 A worker announces each point as it starts it (a Dask event, sent without waiting for an
 answer, so a point costs some ten microseconds more); the client listens. When a task is lost because its worker died
@@ -118,7 +120,7 @@ class Retries:
     def _announced(self, event) -> None:  # on the client's event loop
         msg = event[1]
         if isinstance(msg, dict) and msg.get("run") == self.run:
-            self.started[msg["task"]] = msg
+            self.started[msg["task"]] = msg  # a timed-out point's second event replaces its first
             self.latest[msg.get("pid")] = msg["task"]
 
     def done(self, task: int) -> None:
@@ -135,6 +137,13 @@ class Retries:
             running = None  # its worker went on to another task: this one had finished, its result was lost
         again, given_up = [], []
         for pid, overrides in batch:
+            if running is not None and running["point"] == pid and "timeout" in running:
+                # it would hang again: recorded at once, not run a second time
+                given_up.append(_failed(pid, f"PointTimeout: point {pid} ran longer than point_timeout = "
+                                             f"{running['timeout']:g} s; its worker (pid {running.get('pid', '?')}) "
+                                             f"was stopped", running.get("pid")))
+                _log.warning("point %s: stopped after point_timeout = %g s; recorded failed", pid, running["timeout"])
+                continue
             if running is not None and running["point"] == pid:
                 self.crashes[pid] = self.crashes.get(pid, 0) + 1
                 how = self.deaths.how(running.get("pid"), 2.0 if self.local else 0.0)

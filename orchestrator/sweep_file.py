@@ -7,6 +7,7 @@
     stop_time = 20.0           # optional: experiment of every point
     output_interval = 0.01     # optional: sampling of the recorded signals [s]
     record = ["body.body.a"]   # signals kept per point (the evaluation criteria always are)
+    point_timeout = 600.0      # optional: a point running longer [s] is stopped and recorded failed
 
     [parameters]
     "car.d_bw" = [1000.0, 1500.0]                # grid, list: values; random: a random choice
@@ -38,7 +39,8 @@ class SweepFileError(CosimError):
 
 
 MODES = ("grid", "list", "random")
-SWEEP_KEYS = {"mode", "samples", "seed", "stop_time", "step_size", "algorithm", "output_interval", "record"}
+SWEEP_KEYS = {"mode", "samples", "seed", "stop_time", "step_size", "algorithm", "output_interval", "record",
+              "point_timeout"}
 
 
 @dataclass
@@ -57,7 +59,8 @@ class Point:
 @dataclass
 class Sweep:
     points: list[Point]
-    options: dict = field(default_factory=dict)  # stop_time, step_size, algorithm, output_interval, record
+    options: dict = field(default_factory=dict)  # stop_time, step_size, algorithm, output_interval, record,
+    #                                                point_timeout
     swept: list[str] = field(default_factory=list)  # parameter names, then variant dimensions
     source: Path | None = None
 
@@ -78,6 +81,10 @@ def expand(data: dict, where: str = "sweep") -> Sweep:
     extra = sorted(set(head) - SWEEP_KEYS)
     if extra:
         raise SweepFileError(f"{where}: [sweep]: unknown key(s) {', '.join(extra)} (allowed: {', '.join(sorted(SWEEP_KEYS))})")
+    timeout = head.get("point_timeout")
+    if timeout is not None and not (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+                                    and 0 < timeout < float("inf")):
+        raise SweepFileError(f"{where}: [sweep] point_timeout = {timeout!r}: a time in seconds > 0")
     mode = head.pop("mode", "grid")
     if mode not in MODES:
         raise SweepFileError(f"{where}: [sweep] mode '{mode}' is not one of {', '.join(MODES)}")

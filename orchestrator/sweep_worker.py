@@ -8,7 +8,10 @@ its execution (its FMUs may be in an error state); the next point builds a new o
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 import time
 import traceback
 from collections import OrderedDict
@@ -24,6 +27,7 @@ from .shipping import Job, local_value, model_fmu, unpack
 
 EVALUATION = "eval"  # the evaluation component of orchestrator.systems.vehicle_system
 KEEP = 4  # executions kept per worker (structures: a few corner variants)
+SEND_EVENT_S = 0.5  # a worker whose point timed out waits this long for its event to leave before it ends
 
 _systems: dict[str, System] = {}
 _executions: OrderedDict = OrderedDict()
@@ -150,8 +154,36 @@ def run_points(shipment, points: list, options: dict, tag=None) -> list[dict]:
     for pid, over in points:
         if worker is not None:
             worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid()})
-        results.append(run_point(base, job, blobs, pid, over, options))
+        with _watchdog(options.get("point_timeout"), worker, tag, pid):
+            results.append(run_point(base, job, blobs, pid, over, options))
     return results
+
+
+@contextlib.contextmanager
+def _watchdog(timeout, worker, tag, pid):
+    """Ends this worker process if point ``pid`` runs longer than ``timeout`` seconds.
+
+    A point stuck in an FMU's native code cannot be interrupted from Python; only its process
+    can be stopped. The worker first tells the client why (the point's event, with the
+    timeout), then kills itself: the client sees the worker die with that point running and
+    records it failed as timed out (orchestrator.sweep_faults). Only inside a sweep's worker."""
+    if not timeout or worker is None:
+        yield
+        return
+
+    def expire():
+        worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid(),
+                                 "timeout": float(timeout)})
+        time.sleep(SEND_EVENT_S)  # the event goes out on the worker's own thread
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    timer = threading.Timer(float(timeout), expire)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
 
 
 def _worker():

@@ -27,6 +27,7 @@ from fault_fmu import build, system_file
 from cosim.errors import ResultFileError
 from orchestrator import sweep, sweep_file, sweep_store
 from orchestrator.sweep_faults import TOPIC
+from orchestrator.sweep_file import SweepFileError
 
 ROOT = Path(__file__).resolve().parents[1]
 STOP = 0.1  # s, 10 steps of 0.01 s
@@ -154,6 +155,31 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
     warnings = [r.getMessage() for r in caplog.records if r.name.startswith("cosim") and r.levelno == logging.WARNING]
     assert len(warnings) == 1 and f"point {slow}" in warnings[0] and "killed by signal 9 (SIGKILL)" in warnings[0]
     assert client.submit(sum, [1, 2], pure=False).result(timeout=60) == 3
+
+
+def test_a_point_that_hangs_is_stopped_at_the_point_timeout_recorded_failed_and_the_others_complete(faulty, client,
+                                                                                                    tmp_path, caplog):
+    # the hung point would sleep 10 x 60 s in its FMU's native code, where Python cannot stop it
+    points = sweep_file.expand({"sweep": {"mode": "list", "point_timeout": 2.0}, "parameters": {
+        "f.step_delay": [60.0 if k == 1 else 1e-4 * k for k in range(4)]}})
+    hung = points.points[1].id
+    with caplog.at_level(logging.WARNING, logger="cosim"):
+        table = sweep.run_sweep(faulty, points, tmp_path, client=client, progress=False, chunk=1)
+    rows = table.set_index("point")
+    assert rows.loc[hung, "status"] == "failed"
+    assert rows.loc[hung, "error"].startswith(f"PointTimeout: point {hung} ran longer than point_timeout = 2 s")
+    assert_completed(table, [p.id for p in points.points if p.id != hung])
+    starts = [msg for _, msg in client.get_events(TOPIC) if isinstance(msg, dict) and msg.get("point") == hung]
+    assert sum("timeout" not in m for m in starts) == 1  # run once: a hang is not retried
+    warnings = [r.getMessage() for r in caplog.records if r.name.startswith("cosim") and r.levelno == logging.WARNING]
+    assert any(f"point {hung}: stopped after point_timeout = 2 s" in w for w in warnings), warnings
+    assert client.submit(sum, [1, 2], pure=False).result(timeout=60) == 3  # the worker was restarted
+
+
+@pytest.mark.parametrize("value", [0, -1.0, "soon", True])
+def test_a_bad_point_timeout_is_named(value):
+    with pytest.raises(SweepFileError, match=r"\[sweep\] point_timeout = .*: a time in seconds > 0"):
+        sweep_file.expand({"sweep": {"point_timeout": value}, "parameters": {"f.step_delay": [0.0]}})
 
 
 def left_running(pids, timeout: float) -> list[int]:
