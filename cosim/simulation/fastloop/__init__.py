@@ -106,12 +106,14 @@ class Plan(Structure):
 def _library():
     global _lib
     if _lib is None:
-        cc = os.environ.get("CC", "cc")
-        key = hashlib.sha256(SOURCE.read_bytes() + " ".join([cc, *CFLAGS]).encode()).hexdigest()[:16]
+        # named by source and flags, not by compiler: a sweep's workers find the client's build
+        # under the same name and need no compiler of their own (orchestrator/shipping.py)
+        key = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
         cache = Path(os.environ.get("COSIM_CACHE", Path.home() / ".cache" / "cosim"))
         cache.mkdir(parents=True, exist_ok=True)
         so = cache / f"master_loop-{key}.so"
         if not so.exists():
+            cc = os.environ.get("CC", "cc")
             part = so.with_suffix(f".{os.getpid()}.part")
             proc = subprocess.run([cc, *CFLAGS, str(SOURCE), "-o", str(part)], capture_output=True, text=True)
             if proc.returncode != 0:
