@@ -274,7 +274,10 @@ def step_order(ex: Execution) -> list[Slave]:
 
 
 def _cycles(feeds: dict[str, list[str]]) -> dict[str, int]:
-    """Strongly connected components (Tarjan): the group number of each slave."""
+    """Strongly connected components (Tarjan): the group number of each slave.
+
+    scipy.sparse.csgraph has this, but importing it adds some 0.13 s to the start of every
+    `cosim run`, for a graph of a few dozen slaves."""
     index, low, stack, on_stack, group = {}, {}, [], set(), {}
 
     def connect(v):
