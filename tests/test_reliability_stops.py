@@ -160,6 +160,29 @@ def test_an_fmu_error_stops_the_run_naming_component_and_time_and_keeps_what_cam
     assert isinstance(info.value, FMUError)  # callers that catch FMU errors still do
 
 
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_an_input_value_the_fmu_refuses_stops_both_loops_at_the_same_point(stopper, tmp_path, algorithm):
+    # speed = 149.9 m/s + t passes the road's 150 m/s maximum after 0.1 s; the road is not
+    # recorded, so in the compiled loop the refused value waits past the sample of that time
+    from cosim import export
+    from road_fmu.road_variable_speed import model as variable_speed_road
+
+    road = export(variable_speed_road, tmp_path).path
+    system = System.of({"s": str(stopper), "road": (str(road), {"random.harmonics": 10})}, [("s.y", "road.speed")],
+                       stop_time=0.3, step_size=1e-3, algorithm=algorithm)
+    system.connections[0].offset = 149.9
+    stops = []
+    for fast in (False, True):
+        with pytest.raises(SimulationStopped) as info:
+            simulate(system, record=["s.y"], fast=fast)
+        stops.append(info.value)
+    python, compiled = stops
+    assert "component 'road'" in str(python) and "'speed' = 150.001 m/s is outside its allowed range" in str(python)
+    assert str(compiled) == str(python)
+    assert len(python.results) == 101  # the last complete row is t = 0.100 s
+    pd.testing.assert_frame_equal(compiled.results, python.results, check_exact=True)
+
+
 def test_an_fmu_warning_is_logged_and_the_run_goes_on(stopper, core_fmus, caplog):
     with caplog.at_level(logging.WARNING, logger="cosim"):
         frame = simulate(system(stopper, core_fmus, warn_at=0.1))

@@ -9,6 +9,7 @@ loop gives the same numbers bit for bit."""
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import subprocess
 from ctypes import (
@@ -91,7 +92,8 @@ class Plan(Structure):
         ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
         ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
         ("in_start", POINTER(c_int)), ("waiting", POINTER(c_int) * 2), ("n_waiting", POINTER(c_int) * 2),
-        ("l_wait", POINTER(c_double) * 2), ("l_pending", POINTER(c_int)),
+        ("l_wait", POINTER(c_double) * 2), ("l_min", POINTER(c_double)), ("l_max", POINTER(c_double)),
+        ("l_pending", POINTER(c_int)),
         ("f_pick", POINTER(c_int)), ("f_vr", POINTER(c_uint)), ("f_buf", POINTER(c_double)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
         ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
@@ -132,6 +134,18 @@ def _array(ctype, values):
 
 def _fn(slave, name):
     return slave.fmu.function_address(name)
+
+
+def _input_ranges(slave) -> dict[str, tuple[float, float]]:
+    """Name -> (min, max) of each Real input as its model description declares them."""
+    def bound(text, default):
+        try:
+            return float(text) if text not in (None, "") else default
+        except ValueError:
+            return default
+
+    return {v.name: (bound(v.min, -math.inf), bound(v.max, math.inf)) for v in slave.md.modelVariables
+            if v.causality == "input" and v.type in ("Real", "Float64")}
 
 
 def _slices(slaves, index, lists, link_index):
@@ -195,6 +209,9 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.l_dst_vr = arr(c_uint, [l.dst_vr for l in links])
     p.l_factor = arr(c_double, [l.factor for l in links])
     p.l_offset = arr(c_double, [l.offset for l in links])
+    ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
+    p.l_min = arr(c_double, [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf))[0] for l in links])
+    p.l_max = arr(c_double, [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf))[1] for l in links])
     p.l_last = arr(c_double, [l.last for l in links])
     p.l_rate = arr(c_double, [l.rate for l in links])
     p.advanced = arr(c_int, [0] * len(slaves))
@@ -298,7 +315,8 @@ def _stop(slave, status, t, h, message, rows):
         exc = FMUTerminated(f"component '{slave.name}' ended the simulation at t = {t + h:.9g} s"
                             f"{slave.fmu.last_message()}", component=slave.name, time=t)
     elif slave is not None:
-        exc = FMUError(f"{message.split(' returned status')[0]} failed ({STATUS_NAMES.get(status, status)})"
+        # worded as the Python loop's error: the time is in the stop's own message
+        exc = FMUError(f"{message.split(' at t = ')[0]} failed ({STATUS_NAMES.get(status, status)})"
                        f"{slave.fmu.last_message()}")
     else:
         exc = FMUError(f"simulation stopped: {message}")

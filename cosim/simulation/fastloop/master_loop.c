@@ -3,6 +3,7 @@
  * runs between steps.  It does exactly what the plan of algorithms.Jacobi /
  * GaussSeidel and Execution.exchange describe, on connections flattened into index
  * arrays. */
+#include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <string.h>
@@ -75,6 +76,7 @@ typedef struct {
     int *waiting[2];                           /* the links that wait, in the order written */
     int *n_waiting[2];                         /* per slave: entries in its slice (some may be cancelled) */
     double *l_wait[2];                         /* per link: the value (rate) that waits */
+    const double *l_min, *l_max;               /* per link: the destination input's declared range */
     int *l_pending;                            /* per link: bits 0/1 in waiting[0]/[1], 2/3 l_wait[0]/[1] waits */
     /* scratch of the waiting values' set calls and the refresh's gets, as long as the most
      * links into a slave or in a group */
@@ -163,16 +165,19 @@ static int flush_all(plan *p, double t) {
 }
 
 /* Link k's value v (rates: its rate) waits for its destination's next set call, unless the
- * input holds it already. */
-static inline void write_link(plan *p, int k, int rates, double v) {
+ * input holds it already.  One its FMU will refuse (outside the input's declared range, not
+ * finite) goes at once, with what waits before it: the run stops where the Python loop's does. */
+static inline int write_link(plan *p, int k, int rates, double v, double t) {
     int d = p->l_dst[k], queued = 1 << rates, active = 4 << rates;
     if ((p->l_holds[k] & (1 << rates)) && same(rates ? p->l_held_rate[k] : p->l_held[k], v)) {
         p->l_pending[k] &= ~active; /* its entry in waiting stays, passed over */
-        return;
+        return 0;
     }
     p->l_wait[rates][k] = v;
     if (!(p->l_pending[k] & queued)) p->waiting[rates][p->in_start[d] + p->n_waiting[rates][d]++] = k;
     p->l_pending[k] |= queued | active;
+    if (rates ? isfinite(v) : v >= p->l_min[k] && v <= p->l_max[k]) return 0;
+    return rates ? flush_both(p, d, t) : flush(p, d, t);
 }
 
 /* The exchange at t: every value, then every rate when extrapolating, in batches of one
@@ -212,7 +217,8 @@ static int exchange(plan *p, double t) {
                 else p->l_rate[k] = p->l_raw_rate[k] * p->l_factor[k];
             }
         } else {
-            for (j = 0; j < n; j++) write_link(p, ks[j], kind == 3, kind == 3 ? p->l_rate[ks[j]] : p->l_last[ks[j]]);
+            for (j = 0; j < n; j++)
+                if ((st = write_link(p, ks[j], kind == 3, kind == 3 ? p->l_rate[ks[j]] : p->l_last[ks[j]], t))) return st;
         }
     }
     return 0;
@@ -247,12 +253,13 @@ static int step_slave(plan *p, int s, double t, double h) {
 }
 
 /* A slave's inputs at the end of its step, for outputs with feedthrough. */
-static void inputs_at_end(plan *p, int s, double h) {
-    int j;
+static int inputs_at_end(plan *p, int s, double h, double t) {
+    int j, rc;
     for (j = 0; j < p->into_count[s]; j++) {
         int k = p->into_links[p->into_start[s] + j];
-        if (p->l_rate[k] != 0.0) write_link(p, k, 0, p->l_last[k] + p->l_rate[k] * h);
+        if (p->l_rate[k] != 0.0 && (rc = write_link(p, k, 0, p->l_last[k] + p->l_rate[k] * h, t))) return rc;
     }
+    return 0;
 }
 
 /* The values of group g of slave s's refresh that its source has changed since their last
@@ -308,19 +315,19 @@ static int gauss_seidel(plan *p, long n, double t) {
                 if (p->advanced[p->l_src[k]]) {
                     double rate;
                     if ((rc = refresh_read(p, s, pos, &v, t))) return rc;
-                    write_link(p, k, 0, p->l_last[k]);
+                    if ((rc = write_link(p, k, 0, p->l_last[k], t))) return rc;
                     rate = (v - p->l_last[k]) / h;
                     p->l_rate[k] = rate;
-                    write_link(p, k, 1, rate);
+                    if ((rc = write_link(p, k, 1, rate, t))) return rc;
                 }
             } else if (p->l_dst[k] == s || !p->advanced[p->l_dst[k]]) {
                 if ((rc = refresh_read(p, s, pos, &v, t))) return rc;
-                write_link(p, k, 0, v);
+                if ((rc = write_link(p, k, 0, v, t))) return rc;
             }
         }
         if ((rc = step_slave(p, s, t, h))) return rc;
         p->advanced[s] = 1;
-        if (p->extrapolate) inputs_at_end(p, s, h);
+        if (p->extrapolate && (rc = inputs_at_end(p, s, h, t))) return rc;
     }
     return 0;
 }
