@@ -1,6 +1,6 @@
 """Benchmark (on demand): four-corner vehicle, road and evaluation, 100 s at 1 ms, here and in Ecos.
 
-    python bench/vehicle_100s.py [--stop 100] [--harmonics 1000] [--no-ecos] [--no-cli]
+    python bench/vehicle_100s.py [--stop 100] [--harmonics 1000] [--rounds 1] [--no-ecos] [--no-cli]
 
 Both engines run the same SSP archive with the same step.  Ecos exchanges the Jacobi way
 (all outputs read, then all inputs written, no extrapolation): this engine's
@@ -12,9 +12,12 @@ synthesis and initialization included; after a one-step run that unpacks the FMU
 their libraries, which a process does once), and the way a user runs it: `cosim run` on the SSP
 with the default algorithm, from process start to the results file (every output of every
 component at every step, as the CLI records by default).  CPU times are printed beside wall
-times: on a shared machine the wall time includes waiting for a core."""
+times: on a shared machine the wall time includes waiting for a core.  With ``--rounds N`` the
+engines run N times in turn and the table gives the median and the range of each, for a machine
+whose speed moves between runs."""
 
 import argparse
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -41,6 +44,7 @@ def main():
     ap.add_argument("--harmonics", type=int, default=1000)
     ap.add_argument("--no-ecos", action="store_true")
     ap.add_argument("--no-cli", action="store_true")
+    ap.add_argument("--rounds", type=int, default=1, help="runs of each engine, in turn (default 1)")
     args = ap.parse_args()
     h = 1e-3
     n = int(round(args.stop / h))
@@ -55,41 +59,47 @@ def main():
         n_fmus = len(resolved.fmus)
         # what a process does once, whichever run comes first: unpack the FMUs, load the libraries
         _, warm_up, _ = timed(lambda: simulate(resolved, stop_time=h, record=[probe]))
-        for label, name, extrapolate in (("default: Gauss-Seidel + extrapolation", "gauss-seidel", True),
-                                         ("Gauss-Seidel, inputs held", "gauss-seidel", False),
-                                         ("Jacobi simultaneous (Ecos's algorithm)", "jacobi-simultaneous", False)):
-            df, wall, cpu = timed(lambda: simulate(resolved, algorithm=algorithms.make(name, h, extrapolate),
-                                                   record=[probe]))
-            rows.append((f"this engine, {label}", wall, cpu))
-            if name == "jacobi-simultaneous":
-                ours_jacobi, heave_ours = wall, df[probe].iloc[-1]
-            elif extrapolate:
-                ours_default = wall
-            else:
-                ours_held = wall
-        if not args.no_ecos:
-            import ecospy
+        runs = {}  # label -> [(wall, cpu), ...]
+        for _ in range(args.rounds):
+            for label, name, extrapolate in (("default: Gauss-Seidel + extrapolation", "gauss-seidel", True),
+                                             ("Gauss-Seidel, inputs held", "gauss-seidel", False),
+                                             ("Jacobi simultaneous (Ecos's algorithm)", "jacobi-simultaneous", False)):
+                df, wall, cpu = timed(lambda: simulate(resolved, algorithm=algorithms.make(name, h, extrapolate),
+                                                       record=[probe]))
+                runs.setdefault(f"this engine, {label}", []).append((wall, cpu))
+                if name == "jacobi-simultaneous":
+                    heave_ours = df[probe].iloc[-1]
+            if not args.no_ecos:
+                import ecospy
 
-            def ecos():
-                with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
-                    sim.init(parameter_set="initialValues")
-                    sim.step(n)
-                    return sim.get_real("body::heave.a"), sim.get_time()
+                def ecos():
+                    with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
+                        sim.init(parameter_set="initialValues")
+                        sim.step(n)
+                        return sim.get_real("body::heave.a"), sim.get_time()
 
-            (heave_ecos, time_ecos), t_ecos, c_ecos = timed(ecos)
-            rows.append(("Ecos, same SSP, same step", t_ecos, c_ecos))
+                (heave_ecos, time_ecos), t_ecos, c_ecos = timed(ecos)
+                runs.setdefault("Ecos, same SSP, same step", []).append((t_ecos, c_ecos))
+        median = {label: statistics.median(w for w, _ in r) for label, r in runs.items()}
+        for label, r in runs.items():
+            walls = [w for w, _ in r]
+            rows.append((label, median[label], statistics.median(c for _, c in r), min(walls), max(walls)))
+        ours_default, ours_held, ours_jacobi = (median[f"this engine, {k}"] for k in (
+            "default: Gauss-Seidel + extrapolation", "Gauss-Seidel, inputs held", "Jacobi simultaneous (Ecos's algorithm)"))
+        t_ecos = median.get("Ecos, same SSP, same step")
         if not args.no_cli:
             out = Path(tmp) / "run.parquet"
             cosim = Path(sys.executable).with_name("cosim")  # the installed command, as a user types it
             cmd = [str(cosim) if cosim.exists() else "cosim", "run", str(ssp), "-o", str(out)]
             _, wall, _ = timed(lambda: subprocess.run(cmd, check=True, capture_output=True))
-            rows.append(("`cosim run vehicle.ssp` (process start to file)", wall, float("nan")))
+            rows.append(("`cosim run vehicle.ssp` (process start to file)", wall, float("nan"), wall, wall))
     print(f"{n_fmus} FMUs, {n} steps of {h * 1e3:g} ms, road with {args.harmonics} harmonics "
-          f"(a one-step warm-up run first: {warm_up:.2f} s)")
-    print("| run | wall [s] | CPU [s] | real-time factor | us per FMU step |")
-    print("|---|---|---|---|---|")
-    for label, wall, cpu in rows:
-        print(f"| {label} | {wall:.2f} | {cpu:.2f} | {args.stop / wall:.0f} | {wall / n / n_fmus * 1e6:.2f} |")
+          f"(a one-step warm-up run first: {warm_up:.2f} s); {args.rounds} round(s), medians")
+    print("| run | wall [s] | wall range [s] | CPU [s] | real-time factor | us per FMU step |")
+    print("|---|---|---|---|---|---|")
+    for label, wall, cpu, lo, hi in rows:
+        print(f"| {label} | {wall:.2f} | {lo:.2f}–{hi:.2f} | {cpu:.2f} | {args.stop / wall:.0f} | "
+              f"{wall / n / n_fmus * 1e6:.2f} |")
     print(f"extrapolation costs {ours_default / ours_held:.2f}x the held inputs (Gauss-Seidel, wall)")
     if not args.no_ecos:
         print(f"Ecos / this engine, same algorithm: {t_ecos / ours_jacobi:.2f}x (wall); "
