@@ -94,7 +94,6 @@ class Plan(Structure):
         ("in_start", POINTER(c_int)), ("waiting", POINTER(c_int) * 2), ("n_waiting", POINTER(c_int) * 2),
         ("l_wait", POINTER(c_double) * 2), ("l_min", POINTER(c_double)), ("l_max", POINTER(c_double)),
         ("l_pending", POINTER(c_int)),
-        ("f_pick", POINTER(c_int)), ("f_vr", POINTER(c_uint)), ("f_buf", POINTER(c_double)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
         ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
@@ -210,8 +209,8 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.l_factor = arr(c_double, [l.factor for l in links])
     p.l_offset = arr(c_double, [l.offset for l in links])
     ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
-    p.l_min = arr(c_double, [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf))[0] for l in links])
-    p.l_max = arr(c_double, [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf))[1] for l in links])
+    bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
+    p.l_min, p.l_max = arr(c_double, [lo for lo, _ in bounds]), arr(c_double, [hi for _, hi in bounds])
     p.l_last = arr(c_double, [l.last for l in links])
     p.l_rate = arr(c_double, [l.rate for l in links])
     p.advanced = arr(c_int, [0] * len(slaves))
@@ -254,9 +253,6 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.b_start, p.b_count = arr(c_int, starts[:-1]), arr(c_int, [len(b.links) for b in batches])
     p.b_links = arr(c_int, [k for b in batches for k in b.links])
     p.b_vr = arr(c_uint, [vr for b in batches for vr in b.vrs])
-    longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
-                  + [1])
-    p.buf = arr(c_double, [0.0] * longest)
     # nothing is known of the slaves when the loop starts: every first get and set is made
     p.version, p.rate_version = arr(c_ulong, [1] * len(slaves)), arr(c_ulong, [1] * len(slaves))
     n_links = len(links)
@@ -264,7 +260,6 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.l_raw, p.l_raw_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
     p.l_held, p.l_held_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
     p.l_holds = arr(c_int, [0] * n_links)
-    p.pick, p.pick_vr = arr(c_int, [0] * longest), arr(c_uint, [0] * longest)
     into_each = {}
     for link in links:
         into_each.setdefault(link.dst.name, []).append(link)
@@ -274,9 +269,10 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         p.waiting[kind], p.n_waiting[kind] = arr(c_int, [0] * n_links), arr(c_int, [0] * len(slaves))
         p.l_wait[kind] = arr(c_double, [0.0] * n_links)
     p.l_pending = arr(c_int, [0] * n_links)
-    widest_in = max(counts + [1] + [len(v) for v in plan.refresh.values()])
-    p.ones = arr(c_int, [1] * max(longest, widest_in))
-    p.f_pick, p.f_vr, p.f_buf = arr(c_int, [0] * widest_in), arr(c_uint, [0] * widest_in), arr(c_double, [0.0] * widest_in)
+    longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
+                  + counts + [1])
+    p.pick, p.pick_vr, p.buf = arr(c_int, [0] * longest), arr(c_uint, [0] * longest), arr(c_double, [0.0] * longest)
+    p.ones = arr(c_int, [1] * longest)
     # the recorded outputs: one get call per slave and type, straight into the columns of data
     types = {"Real": 0, "Integer": 1, "Boolean": 2}
     groups: dict[tuple, list] = {}

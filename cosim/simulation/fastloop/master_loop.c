@@ -53,8 +53,8 @@ typedef struct {
     const int *b_slave, *b_start, *b_count;
     const int *b_links;               /* link indices */
     const unsigned *b_vr;             /* the value reference on b_slave of each */
-    double *buf;                      /* as long as the longest batch */
-    const int *ones;                  /* derivative orders, as long as the longest batch */
+    double *buf;                      /* scratch values, with pick and pick_vr (below) */
+    const int *ones;                  /* derivative orders, as long as buf */
 
     /* Calls that cannot change anything are skipped: a get from a slave nothing was done
      * to since the same get, a set of the value (bit for bit) the input already holds.  A
@@ -65,7 +65,9 @@ typedef struct {
     double *l_raw, *l_raw_rate;                /* per link: what that get returned */
     double *l_held, *l_held_rate;              /* per link: what the destination input holds */
     int *l_holds;                              /* bit 0: l_held known, bit 1: l_held_rate known */
-    int *pick;                                 /* scratch of the exchange's gets, as long as the longest batch */
+    /* scratch of every get and set call (with buf), as long as the longest batch, refresh
+     * group or list of links into a slave: no call is made while another's is being filled */
+    int *pick;
     unsigned *pick_vr;
 
     /* Values and rates written to an input wait until something could see them (a value:
@@ -78,11 +80,6 @@ typedef struct {
     double *l_wait[2];                         /* per link: the value (rate) that waits */
     const double *l_min, *l_max;               /* per link: the destination input's declared range */
     int *l_pending;                            /* per link: bits 0/1 in waiting[0]/[1], 2/3 l_wait[0]/[1] waits */
-    /* scratch of the waiting values' set calls and the refresh's gets, as long as the most
-     * links into a slave or in a group */
-    int *f_pick;
-    unsigned *f_vr;
-    double *f_buf;
 
     /* recorded outputs, in groups of one get call: a slave and a type (0 Real, 1 Integer,
      * 2 Boolean), its value references and their columns of out */
@@ -135,14 +132,14 @@ static int set_waiting(plan *p, int d, int rates, double t) {
         int k = w[j], bits = p->l_pending[k];
         p->l_pending[k] = bits & ~(queued | active);
         if (!(bits & active)) continue; /* cancelled */
-        p->f_vr[m] = p->l_dst_vr[k];
-        p->f_buf[m++] = held[k] = wait[k];
+        p->pick_vr[m] = p->l_dst_vr[k];
+        p->buf[m++] = held[k] = wait[k];
         p->l_holds[k] |= holds;
     }
     p->n_waiting[rates][d] = 0;
     if (m == 0) return 0;
-    st = rates ? p->set_rid[d](p->comp[d], p->f_vr, (size_t)m, p->ones, p->f_buf)
-               : p->set_real[d](p->comp[d], p->f_vr, (size_t)m, p->f_buf);
+    st = rates ? p->set_rid[d](p->comp[d], p->pick_vr, (size_t)m, p->ones, p->buf)
+               : p->set_real[d](p->comp[d], p->pick_vr, (size_t)m, p->buf);
     if (st > 1) return fail(p, d, rates ? "fmi2SetRealInputDerivatives" : "fmi2SetReal", t, st);
     changed(p, d, !rates);
     return 0;
@@ -270,15 +267,15 @@ static int fetch_group(plan *p, int g, int s, double t) {
     for (j = 0; j < p->g_count[g]; j++) {
         int k = p->g_links[p->g_start[g] + j];
         if (p->l_seen[k] == p->version[src] || (p->l_dst[k] != s && p->advanced[p->l_dst[k]])) continue;
-        p->f_pick[m] = k;
-        p->f_vr[m++] = p->l_src_vr[k];
+        p->pick[m] = k;
+        p->pick_vr[m++] = p->l_src_vr[k];
     }
     if (m == 0) return 0;
-    if ((st = p->get_real[src](p->comp[src], p->f_vr, (size_t)m, p->f_buf)) > 1)
+    if ((st = p->get_real[src](p->comp[src], p->pick_vr, (size_t)m, p->buf)) > 1)
         return fail(p, src, "fmi2GetReal", t, st);
     for (j = 0; j < m; j++) {
-        p->l_raw[p->f_pick[j]] = p->f_buf[j];
-        p->l_seen[p->f_pick[j]] = p->version[src];
+        p->l_raw[p->pick[j]] = p->buf[j];
+        p->l_seen[p->pick[j]] = p->version[src];
     }
     return 0;
 }
