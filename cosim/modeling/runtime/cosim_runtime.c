@@ -139,17 +139,24 @@ static int same_setup(const cosim_instance *m) {
     return 1;
 }
 
-static int remember_setup(cosim_instance *m) {
+/* dst[k] = a copy of src[k] for each of the model's strings, the old copies released;
+ * CR_ERROR when out of memory (the strings copied so far are kept). */
+static int copy_strings(cosim_instance *m, char **dst, const char *const *src) {
     int k;
+    for (k = 0; k < INFO.n_string; k++) {
+        char *copy = copy_string(m, src[k]);
+        if (!copy) return CR_ERROR;
+        release(m, dst[k]);
+        dst[k] = copy;
+    }
+    return CR_OK;
+}
+
+static int remember_setup(cosim_instance *m) {
     memcpy(m->setup_r, m->v.r, sizeof(double) * INFO.n_real);
     if (INFO.n_int) memcpy(m->setup_i, m->v.i, sizeof(int) * INFO.n_int);
     if (INFO.n_bool) memcpy(m->setup_b, m->v.b, sizeof(int) * INFO.n_bool);
-    for (k = 0; k < INFO.n_string; k++) {
-        release(m, m->setup_s[k]);
-        m->setup_s[k] = copy_string(m, m->v.s[k]);
-        if (!m->setup_s[k]) return CR_ERROR;
-    }
-    return CR_OK;
+    return copy_strings(m, m->setup_s, m->v.s);
 }
 
 static int ensure_extension(cosim_instance *m) {
@@ -676,13 +683,7 @@ static Snapshot *snapshot_new(cosim_instance *m) {
 }
 
 static int snapshot_take(cosim_instance *m, Snapshot *s) {
-    int k;
-    for (k = 0; k < INFO.n_string; k++) {
-        char *copy = copy_string(m, m->v.s[k]);
-        if (!copy) return CR_ERROR;
-        release(m, s->s[k]);
-        s->s[k] = copy;
-    }
+    if (copy_strings(m, s->s, m->v.s) != CR_OK) return CR_ERROR;
     s->state = m->state;
     s->time = m->v.time;
     s->h_adaptive = m->h_adaptive;
@@ -712,13 +713,8 @@ int cr_set_state(cosim_instance *m, const char *fn, void *state) {
     Snapshot *s = (Snapshot *)state;
     int k;
     if (!s || s->magic != SNAPSHOT_MAGIC) return cr_fail(m, "%s: the given FMUstate is not one of this FMU", fn);
-    for (k = 0; k < INFO.n_string; k++) {
-        char *copy = copy_string(m, s->s[k]);
-        if (!copy) return cr_fail(m, "%s: out of memory", fn);
-        release(m, m->strings[k]);
-        m->strings[k] = copy;
-        m->v.s[k] = copy;
-    }
+    if (copy_strings(m, m->strings, (const char *const *)s->s) != CR_OK) return cr_fail(m, "%s: out of memory", fn);
+    for (k = 0; k < INFO.n_string; k++) m->v.s[k] = m->strings[k];
     m->state = s->state;
     m->v.time = s->time;
     m->h_adaptive = s->h_adaptive;
