@@ -153,7 +153,7 @@ def run_points(shipment, points: list, options: dict, tag=None) -> list[dict]:
     results = []
     for pid, over in points:
         if worker is not None:
-            worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid()})
+            _announce(worker, tag, pid)
         with _watchdog(options.get("point_timeout"), worker, tag, pid):
             results.append(run_point(base, job, blobs, pid, over, options))
     return results
@@ -172,8 +172,7 @@ def _watchdog(timeout, worker, tag, pid):
         return
 
     def expire():
-        worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid(),
-                                 "timeout": float(timeout)})
+        _announce(worker, tag, pid, timeout=float(timeout))
         time.sleep(SEND_EVENT_S)  # the event goes out on the worker's own thread
         os.kill(os.getpid(), signal.SIGKILL)
 
@@ -184,6 +183,12 @@ def _watchdog(timeout, worker, tag, pid):
         yield
     finally:
         timer.cancel()
+
+
+def _announce(worker, tag, pid: str, **more) -> None:
+    """The event the client reads (orchestrator.sweep_faults): point ``pid`` of task ``tag`` is
+    running in this process, with ``more`` (a timeout that ends it)."""
+    worker.log_event(TOPIC, {"run": tag[0], "task": tag[1], "point": pid, "pid": os.getpid(), **more})
 
 
 def _worker():
