@@ -1,7 +1,8 @@
 """Hand-written C test FMUs (FMI 2.0 Co-Simulation): what they leave out and how they are built.
 
-A test FMU's source defines the calls its test needs and appends ``NOT_PROVIDED``, which
-answers every other FMI 2.0 Co-Simulation call with fmi2Error.  A test fixture, not a model."""
+A test FMU's source defines the calls its test needs; ``build`` appends ``COMMON``, the calls
+every such FMU answers alike, and ``NOT_PROVIDED``, which answers every other FMI 2.0
+Co-Simulation call with fmi2Error.  A test fixture, not a model."""
 
 from __future__ import annotations
 
@@ -13,6 +14,12 @@ from pathlib import Path
 
 import fmpy
 import pytest
+
+COMMON = r"""
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+"""
 
 NOT_PROVIDED = r"""
 #define NOT_PROVIDED(decl) decl { return fmi2Error; }
@@ -47,7 +54,7 @@ def build(folder: Path, name: str, model_description: str, source: str) -> Path:
     if shutil.which(cc) is None:
         pytest.skip(f"building the test FMU needs a C compiler ('{cc}')")
     c_file, lib = folder / f"{name.lower()}.c", folder / f"{name}.so"
-    c_file.write_text(source + NOT_PROVIDED)
+    c_file.write_text(source + COMMON + NOT_PROVIDED)
     subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(c_file),
                     "-o", str(lib)], check=True, capture_output=True)
     fmu = folder / f"{name}.fmu"
