@@ -5,6 +5,7 @@ runtime/cosim_model.h; the generic runtime does the rest."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import sympy as sp
@@ -64,6 +65,15 @@ class _Printer(C99CodePrinter):
     # in code run once (``exact_powers``): the filter coefficients subtract nearly equal terms,
     # and pow's rounding keeps them as they were designed and tested.
     exact_powers = False
+
+    @contextlib.contextmanager
+    def exactly(self):
+        """Powers printed through pow inside the block (code run once)."""
+        self.exact_powers = True
+        try:
+            yield
+        finally:
+            self.exact_powers = False
 
     def _print_Pow(self, expr):
         from sympy.printing.precedence import PRECEDENCE
@@ -162,11 +172,10 @@ class CodeWriter:
             self.n_step_constants = len(constant)
             lines += ["    double *c = values->step_constants;",
                       "    if (!values->step_constants_valid || values->step_constants_h != h_step) {"]
-            self.printer.exact_powers = True
-            for j, (sym, sub) in enumerate(constant):
-                lines.append(f"        const double {sym} = {self.printer.doprint(sub)};")
-                lines.append(f"        c[{j}] = {sym};")
-            self.printer.exact_powers = False
+            with self.printer.exactly():
+                for j, (sym, sub) in enumerate(constant):
+                    lines.append(f"        const double {sym} = {self.printer.doprint(sub)};")
+                    lines.append(f"        c[{j}] = {sym};")
             lines += ["        values->step_constants_h = h_step;", "        values->step_constants_valid = 1;", "    }"]
         kept = {sym: j for j, (sym, _) in enumerate(constant)}
         for sym, sub in replacements:
@@ -218,11 +227,10 @@ class CodeWriter:
             parts.append(f"double {fn.name}({args});")
         discrete = self._discrete_update()
         parts.append(self._tables())
-        self.printer.exact_powers = True  # run once per parameter set
-        parts.append(self._function(
-            "void cosim_calculate_parameters(cosim_values *values)",
-            [(f"values->r[{s.vr}]", s.expr, "{}") for s in lay.calculated]))
-        self.printer.exact_powers = False
+        with self.printer.exactly():  # run once per parameter set
+            parts.append(self._function(
+                "void cosim_calculate_parameters(cosim_values *values)",
+                [(f"values->r[{s.vr}]", s.expr, "{}") for s in lay.calculated]))
         parts.append(self._function(
             "void cosim_derivatives(cosim_values *values)",
             [(f"values->r[{d.vr}]", d.expr, "{}") for d in lay.derivatives]))
