@@ -145,8 +145,8 @@ class Evaluator:
                             dead.add(address)  # shipped again once per dead worker, not per task it held
                             self.ship()
                     except Exception as exc:  # the task itself failed outside a point: its points are recorded
-                        results = [{"point": pid, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                                    "traceback": "", "elapsed_s": 0.0, "worker": None} for pid, _ in batch]
+                        results = [sweep_faults.failed_result(pid, f"{type(exc).__name__}: {exc}", None)
+                                   for pid, _ in batch]
                     retries.done(task)
                     del future
                     while len(pending) < window and submit():

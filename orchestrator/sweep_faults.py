@@ -139,7 +139,7 @@ class Retries:
         for pid, overrides in batch:
             if running is not None and running["point"] == pid and "timeout" in running:
                 # it would hang again: recorded at once, not run a second time
-                given_up.append(_failed(pid, f"PointTimeout: point {pid} ran longer than point_timeout = "
+                given_up.append(failed_result(pid, f"PointTimeout: point {pid} ran longer than point_timeout = "
                                              f"{running['timeout']:g} s; its worker (pid {running.get('pid', '?')}) "
                                              f"was stopped", running.get("pid")))
                 _log.warning("point %s: stopped after point_timeout = %g s; recorded failed", pid, running["timeout"])
@@ -149,7 +149,7 @@ class Retries:
                 how = self.deaths.how(running.get("pid"), 2.0 if self.local else 0.0)
                 where = f"worker {running.get('worker', '?')}, pid {running.get('pid', '?')}"
                 if self.crashes[pid] >= ATTEMPTS:
-                    given_up.append(_failed(pid, f"WorkerDied: point {pid}: the worker running it died in each of "
+                    given_up.append(failed_result(pid, f"WorkerDied: point {pid}: the worker running it died in each of "
                                                  f"{self.crashes[pid]} attempts ({how}; last on {where})",
                                             running.get("pid")))
                     continue
@@ -161,12 +161,13 @@ class Retries:
     def _again(self, pid, overrides, again, given_up):
         self.losses[pid] = self.losses.get(pid, 0) + 1
         if self.losses[pid] >= LOSSES:
-            given_up.append(_failed(pid, f"WorkerDied: point {pid}: lost {self.losses[pid]} times with workers that "
+            given_up.append(failed_result(pid, f"WorkerDied: point {pid}: lost {self.losses[pid]} times with workers that "
                                          f"died before it finished (it crashed {self.crashes.get(pid, 0)} of them)",
                                     None))
         else:
             again.append((pid, overrides))
 
 
-def _failed(pid: str, error: str, worker) -> dict:
+def failed_result(pid: str, error: str, worker) -> dict:
+    """The row of a point that ran no further than ``error`` says (no traceback, no time)."""
     return {"point": pid, "status": "failed", "error": error, "traceback": "", "elapsed_s": 0.0, "worker": worker}
