@@ -23,6 +23,7 @@ from ctypes import (
     c_long,
     c_uint,
     c_ulong,
+    c_ulonglong,
     c_void_p,
     cast,
     create_string_buffer,
@@ -91,9 +92,10 @@ class Plan(Structure):
         ("l_raw", POINTER(c_double)), ("l_raw_rate", POINTER(c_double)),
         ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
         ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
-        ("in_start", POINTER(c_int)), ("waiting", POINTER(c_int) * 2), ("n_waiting", POINTER(c_int) * 2),
+        ("in_start", POINTER(c_int)), ("in_links", POINTER(c_int)), ("w_start", POINTER(c_int)),
+        ("w_count", POINTER(c_int)), ("l_word", POINTER(c_int)), ("l_bit", POINTER(c_ulonglong)),
+        ("waiting", POINTER(c_ulonglong) * 2), ("dirty", POINTER(c_int) * 2),
         ("l_wait", POINTER(c_double) * 2), ("l_min", POINTER(c_double)), ("l_max", POINTER(c_double)),
-        ("l_pending", POINTER(c_int)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
         ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
@@ -263,12 +265,17 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     into_each = {}
     for link in links:
         into_each.setdefault(link.dst.name, []).append(link)
-    starts, counts, _ = _slices(slaves, index, into_each, link_index)
-    p.in_start = arr(c_int, starts)
+    starts, counts, flat = _slices(slaves, index, into_each, link_index)
+    p.in_start, p.in_links = arr(c_int, starts), arr(c_int, flat)
+    words = [(n + 63) // 64 for n in counts]
+    p.w_start, p.w_count = arr(c_int, [sum(words[:i]) for i in range(len(slaves))]), arr(c_int, words)
+    slot = {k: j for i in range(len(slaves)) for j, k in enumerate(flat[starts[i]:starts[i] + counts[i]])}
+    dst = [index[l.dst.name] for l in links]
+    p.l_word = arr(c_int, [p.w_start[dst[k]] + slot[k] // 64 for k in range(n_links)])
+    p.l_bit = arr(c_ulonglong, [1 << (slot[k] % 64) for k in range(n_links)])
     for kind in (0, 1):  # values, rates
-        p.waiting[kind], p.n_waiting[kind] = arr(c_int, [0] * n_links), arr(c_int, [0] * len(slaves))
+        p.waiting[kind], p.dirty[kind] = arr(c_ulonglong, [0] * sum(words)), arr(c_int, [0] * len(slaves))
         p.l_wait[kind] = arr(c_double, [0.0] * n_links)
-    p.l_pending = arr(c_int, [0] * n_links)
     longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
                   + counts + [1])
     p.pick, p.pick_vr, p.buf = arr(c_int, [0] * longest), arr(c_uint, [0] * longest), arr(c_double, [0.0] * longest)

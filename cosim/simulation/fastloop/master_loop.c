@@ -72,14 +72,17 @@ typedef struct {
 
     /* Values and rates written to an input wait until something could see them (a value:
      * a get from its slave or its step; a rate: an output derivative get or the step), then
-     * go in one set call per slave and kind; one written again before that replaces the
-     * waiting one, and one the input holds already cancels it.  [0] values, [1] rates. */
-    const int *in_start;                       /* per slave: its slice of waiting (as many as links into it) */
-    int *waiting[2];                           /* the links that wait, in the order written */
-    int *n_waiting[2];                         /* per slave: entries in its slice (some may be cancelled) */
+     * go in one set call per slave and kind, in the order of the links into it; one written
+     * again before that replaces the waiting one, and one the input holds already cancels it.
+     * What waits is a bit per link in its destination's words of waiting: [0] values, [1] rates. */
+    const int *in_start, *in_links;            /* per slave: its slice of in_links, the links into it */
+    const int *w_start, *w_count;              /* per slave: its words of waiting (64 links each) */
+    const int *l_word;                         /* per link: its word of waiting */
+    const unsigned long long *l_bit;           /* per link: its bit in that word */
+    unsigned long long *waiting[2];
+    int *dirty[2];                             /* per slave: a bit may be set in its words */
     double *l_wait[2];                         /* per link: the value (rate) that waits */
     const double *l_min, *l_max;               /* per link: the destination input's declared range */
-    int *l_pending;                            /* per link: bits 0/1 in waiting[0]/[1], 2/3 l_wait[0]/[1] waits */
 
     /* recorded outputs, in groups of one get call: a slave and a type (0 Real, 1 Integer,
      * 2 Boolean), its value references and their columns of out */
@@ -125,18 +128,21 @@ static inline void changed(plan *p, int s, int values) {
 /* The values (rates) waiting for slave d, in one set call.  The inputs are taken to hold
  * them before the call: if it fails, the run ends there. */
 static int set_waiting(plan *p, int d, int rates, double t) {
-    int j, m = 0, st, queued = 1 << rates, active = 4 << rates, holds = 1 << rates;
-    const int *w = p->waiting[rates] + p->in_start[d];
+    int w, m = 0, st, holds = 1 << rates;
+    const int *in = p->in_links + p->in_start[d];
     double *held = rates ? p->l_held_rate : p->l_held, *wait = p->l_wait[rates];
-    for (j = 0; j < p->n_waiting[rates][d]; j++) {
-        int k = w[j], bits = p->l_pending[k];
-        p->l_pending[k] = bits & ~(queued | active);
-        if (!(bits & active)) continue; /* cancelled */
-        p->pick_vr[m] = p->l_dst_vr[k];
-        p->buf[m++] = held[k] = wait[k];
-        p->l_holds[k] |= holds;
+    p->dirty[rates][d] = 0;
+    for (w = 0; w < p->w_count[d]; w++) {
+        unsigned long long bits = p->waiting[rates][p->w_start[d] + w];
+        p->waiting[rates][p->w_start[d] + w] = 0;
+        while (bits) {
+            int k = in[64 * w + __builtin_ctzll(bits)];
+            bits &= bits - 1;
+            p->pick_vr[m] = p->l_dst_vr[k];
+            p->buf[m++] = held[k] = wait[k];
+            p->l_holds[k] |= holds;
+        }
     }
-    p->n_waiting[rates][d] = 0;
     if (m == 0) return 0;
     st = rates ? p->set_rid[d](p->comp[d], p->pick_vr, (size_t)m, p->ones, p->buf)
                : p->set_real[d](p->comp[d], p->pick_vr, (size_t)m, p->buf);
@@ -147,11 +153,11 @@ static int set_waiting(plan *p, int d, int rates, double t) {
 
 /* Called before everything a waiting value could change (flush) or a waiting value or rate
  * (flush_both): mostly nothing waits. */
-static inline int flush(plan *p, int d, double t) { return p->n_waiting[0][d] ? set_waiting(p, d, 0, t) : 0; }
+static inline int flush(plan *p, int d, double t) { return p->dirty[0][d] ? set_waiting(p, d, 0, t) : 0; }
 
 static inline int flush_both(plan *p, int d, double t) {
     int rc = flush(p, d, t);
-    return rc ? rc : p->n_waiting[1][d] ? set_waiting(p, d, 1, t) : 0;
+    return rc ? rc : p->dirty[1][d] ? set_waiting(p, d, 1, t) : 0;
 }
 
 static int flush_all(plan *p, double t) {
@@ -165,14 +171,15 @@ static int flush_all(plan *p, double t) {
  * input holds it already.  One its FMU will refuse (outside the input's declared range, not
  * finite) goes at once, with what waits before it: the run stops where the Python loop's does. */
 static inline int write_link(plan *p, int k, int rates, double v, double t) {
-    int d = p->l_dst[k], queued = 1 << rates, active = 4 << rates;
+    int d = p->l_dst[k];
+    unsigned long long *word = p->waiting[rates] + p->l_word[k];
     if ((p->l_holds[k] & (1 << rates)) && same(rates ? p->l_held_rate[k] : p->l_held[k], v)) {
-        p->l_pending[k] &= ~active; /* its entry in waiting stays, passed over */
+        *word &= ~p->l_bit[k];
         return 0;
     }
     p->l_wait[rates][k] = v;
-    if (!(p->l_pending[k] & queued)) p->waiting[rates][p->in_start[d] + p->n_waiting[rates][d]++] = k;
-    p->l_pending[k] |= queued | active;
+    *word |= p->l_bit[k];
+    p->dirty[rates][d] = 1;
     if (rates ? isfinite(v) : v >= p->l_min[k] && v <= p->l_max[k]) return 0;
     return rates ? flush_both(p, d, t) : flush(p, d, t);
 }
