@@ -86,10 +86,13 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
             done[0] = row + 1
 
         plan = algorithm.loop_plan(ex) if fast and not drives else None
+        compiled = None
         if plan is not None:
             from .fastloop import run_fixed_step
 
-            done[0] = run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
+            compiled = run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
+        if compiled is not None:
+            done[0] = compiled
         elif algorithm.variable_step:
             if drives:
                 raise CosimError("inputs driven from Python need a fixed-step algorithm")

@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CosimError, ExportError, FMUError, FMUTerminated
-from .batches import exchange_batches
+from .program import SAMPLE, Compiled, compile_plan
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
 SOURCE = Path(__file__).with_name("master_loop.c")
-CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared"]
+CFLAGS = ["-std=gnu99", "-O3", "-fPIC", "-shared"]  # GNU C: the program runs threaded (labels as values)
 _lib = None
 
 PROGRESS = CFUNCTYPE(None, c_double)
@@ -66,36 +66,21 @@ class LoopPlan:
     replaced_rates: list = field(default_factory=list)  # links whose exchanged rate the refresh sets again
 
 
+class Op(Structure):
+    _fields_ = [("kind", c_int), ("slave", c_int), ("n", c_int), ("at", c_int),
+                ("out", c_int), ("a", c_int), ("b", c_int), ("c", c_int), ("x", c_double), ("y", c_double),
+                ("check_slave", c_int), ("check_vr", c_uint), ("lo", c_double), ("hi", c_double)]
+
+
 class Plan(Structure):
     _fields_ = [
         ("n_slaves", c_int), ("comp", POINTER(c_void_p)),
         ("do_step", POINTER(c_void_p)), ("get_real", POINTER(c_void_p)), ("set_real", POINTER(c_void_p)),
-        ("set_rid", POINTER(c_void_p)), ("get_rod", POINTER(c_void_p)),
-        ("step_multiple", POINTER(c_int)), ("can_interpolate", POINTER(c_int)),
-        ("has_output_derivatives", POINTER(c_int)), ("names", POINTER(c_char_p)),
-        ("n_links", c_int), ("l_src", POINTER(c_int)), ("l_dst", POINTER(c_int)),
-        ("l_src_vr", POINTER(c_uint)), ("l_dst_vr", POINTER(c_uint)),
-        ("l_factor", POINTER(c_double)), ("l_offset", POINTER(c_double)), ("l_last", POINTER(c_double)),
-        ("l_rate", POINTER(c_double)), ("advanced", POINTER(c_int)),
-        ("gauss_seidel", c_int), ("extrapolate", c_int), ("simultaneous", c_int),
-        ("gs_order", POINTER(c_int)), ("gs_start", POINTER(c_int)), ("gs_count", POINTER(c_int)),
-        ("gs_links", POINTER(c_int)),
-        ("gs_group", POINTER(c_int)),
-        ("into_start", POINTER(c_int)), ("into_count", POINTER(c_int)), ("into_links", POINTER(c_int)),
-        ("pre_start", POINTER(c_int)), ("pre_count", POINTER(c_int)), ("g_src", POINTER(c_int)),
-        ("g_start", POINTER(c_int)), ("g_count", POINTER(c_int)), ("g_links", POINTER(c_int)),
-        ("n_batches", c_int), ("b_kind", POINTER(c_int)), ("b_slave", POINTER(c_int)),
-        ("b_start", POINTER(c_int)), ("b_count", POINTER(c_int)), ("b_links", POINTER(c_int)),
-        ("b_vr", POINTER(c_uint)), ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
-        ("version", POINTER(c_ulong)), ("rate_version", POINTER(c_ulong)),
-        ("l_seen", POINTER(c_ulong)), ("l_rate_seen", POINTER(c_ulong)),
-        ("l_raw", POINTER(c_double)), ("l_raw_rate", POINTER(c_double)),
-        ("l_held", POINTER(c_double)), ("l_held_rate", POINTER(c_double)), ("l_holds", POINTER(c_int)),
-        ("pick", POINTER(c_int)), ("pick_vr", POINTER(c_uint)),
-        ("in_start", POINTER(c_int)), ("in_links", POINTER(c_int)), ("w_start", POINTER(c_int)),
-        ("w_count", POINTER(c_int)), ("l_word", POINTER(c_int)), ("l_bit", POINTER(c_ulonglong)),
-        ("waiting", POINTER(c_ulonglong) * 2), ("dirty", POINTER(c_int) * 2),
-        ("l_wait", POINTER(c_double) * 2), ("l_min", POINTER(c_double)), ("l_max", POINTER(c_double)),
+        ("set_rid", POINTER(c_void_p)), ("get_rod", POINTER(c_void_p)), ("names", POINTER(c_char_p)),
+        ("ops", POINTER(Op)), ("vrs", POINTER(c_uint)), ("slots", POINTER(c_int)), ("v", POINTER(c_double)),
+        ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
+        ("n_prologue", c_int), ("n_period", c_int), ("start", POINTER(c_int)), ("sample", POINTER(c_int)),
+        ("end", POINTER(c_int)), ("final", POINTER(c_int)), ("final_end", POINTER(c_int)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
         ("p_count", POINTER(c_int)), ("p_vr", POINTER(c_uint)), ("p_col", POINTER(c_int)),
         ("get_integer", POINTER(c_void_p)), ("get_boolean", POINTER(c_void_p)),
@@ -149,41 +134,44 @@ def _input_ranges(slave) -> dict[str, tuple[float, float]]:
             if v.causality == "input" and v.type in ("Real", "Float64")}
 
 
-def _slices(slaves, index, lists, link_index):
-    """Per slave (by index) its start and count in one flat array of link indices."""
-    starts, counts, flat = [0] * len(slaves), [0] * len(slaves), []
-    for s in slaves:
-        ks = [link_index[id(l)] for l in lists.get(s.name, [])]
-        starts[index[s.name]], counts[index[s.name]] = len(flat), len(ks)
-        flat += ks
-    return starts, counts, flat
-
-
-def _acting(plan: LoopPlan, slaves) -> dict[str, list]:
-    """The refresh links that do something.  With every slave stepping every base step, which
-    slaves are already at t + h when a slave is refreshed is the same at every step, so the
-    links the loop would pass over (a source not yet stepped under extrapolation, a destination
-    already stepped) are left out once here instead of tested every step."""
-    if any(s.step_multiple != 1 for s in slaves.values()):
-        return plan.refresh
-    acting, advanced = {}, set()
-    for name in plan.order:
-        slave = slaves[name]
-        interpolates = plan.extrapolate and slave.can_interpolate
-        acting[name] = [l for l in plan.refresh.get(name, [])
-                        if (l.src.name in advanced if l.dst is slave and interpolates
-                            else l.dst is slave or l.dst.name not in advanced)]
-        advanced.add(name)
-    return acting
+def _flatten(compiled: Compiled):
+    """The programs as one array of ops (and the value references and slots of their calls),
+    with where each program's parts start."""
+    ops, vrs, slots, bounds = [], [], [], []
+    for program in (*compiled.prologue, *compiled.period):
+        start = len(ops)
+        sample = start + next(i for i, o in enumerate(program.ops) if o.kind == SAMPLE)
+        ops += program.ops
+        end = len(ops)
+        ops += program.final
+        bounds.append((start, sample, end, end, len(ops)))
+    table = (Op * max(1, len(ops)))()
+    for i, o in enumerate(ops):
+        t = table[i]
+        t.kind, t.slave, t.n, t.at = o.kind, o.slave, len(o.vrs), len(vrs)
+        ins = (*o.ins, 0, 0, 0)
+        t.out, t.a, t.b, t.c, t.x, t.y = o.out, ins[0], ins[1], ins[2], o.x, o.y
+        if o.check is None:
+            t.check_slave, t.lo, t.hi = -1, -math.inf, math.inf
+        else:
+            t.check_slave, t.check_vr, t.lo, t.hi = o.check
+        vrs += o.vrs
+        slots += o.slots if o.slots else [0] * len(o.vrs)
+    return table, vrs, slots, bounds
 
 
 def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progress=None):
-    """Run ``plan`` on the execution in C, filling ``data`` (rows x probes, column major) in place."""
-    lib = _library()
+    """Run ``plan`` on the execution in C, filling ``data`` (rows x probes, column major) in place;
+    None if the compiled loop does not take it (the Python loop runs it then)."""
     slaves = list(ex.slaves.values())
     index = {s.name: i for i, s in enumerate(slaves)}
     links = ex.order
-    link_index = {id(l): k for k, l in enumerate(links)}
+    ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
+    bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
+    compiled = compile_plan(links, slaves, plan, sorted({index[pr.component] for pr in probes}), bounds)
+    if compiled is None:
+        return None
+    lib = _library()
     keep = []  # ctypes arrays must outlive the call
     p = Plan()
 
@@ -199,87 +187,16 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.set_real = arr(c_void_p, [_fn(s, "fmi2SetReal") for s in slaves])
     p.set_rid = arr(c_void_p, [_fn(s, "fmi2SetRealInputDerivatives") if s.can_interpolate else 0 for s in slaves])
     p.get_rod = arr(c_void_p, [_fn(s, "fmi2GetRealOutputDerivatives") if s.output_derivatives else 0 for s in slaves])
-    p.step_multiple = arr(c_int, [s.step_multiple for s in slaves])
-    p.can_interpolate = arr(c_int, [int(s.can_interpolate) for s in slaves])
-    p.has_output_derivatives = arr(c_int, [int(s.output_derivatives) for s in slaves])
     p.names = arr(c_char_p, [s.name.encode() for s in slaves])
-    p.n_links = len(links)
-    p.l_src = arr(c_int, [index[l.src.name] for l in links])
-    p.l_dst = arr(c_int, [index[l.dst.name] for l in links])
-    p.l_src_vr = arr(c_uint, [l.src_vr for l in links])
-    p.l_dst_vr = arr(c_uint, [l.dst_vr for l in links])
-    p.l_factor = arr(c_double, [l.factor for l in links])
-    p.l_offset = arr(c_double, [l.offset for l in links])
-    ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
-    bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
-    p.l_min, p.l_max = arr(c_double, [lo for lo, _ in bounds]), arr(c_double, [hi for _, hi in bounds])
-    p.l_last = arr(c_double, [l.last for l in links])
-    p.l_rate = arr(c_double, [l.rate for l in links])
-    p.advanced = arr(c_int, [0] * len(slaves))
-    p.gauss_seidel = int(plan.order is not None)
-    p.extrapolate = int(plan.extrapolate)
-    p.simultaneous = int(plan.simultaneous)
-    if plan.order is not None:
-        p.gs_order = arr(c_int, [index[name] for name in plan.order])
-        refresh = _acting(plan, ex.slaves)
-        starts, counts, flat = _slices(slaves, index, refresh, link_index)
-        p.gs_start, p.gs_count, p.gs_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
-        starts, counts, flat = _slices(slaves, index, plan.into, link_index)
-        p.into_start, p.into_count, p.into_links = arr(c_int, starts), arr(c_int, counts), arr(c_int, flat)
-        pre_start, pre_count, g_src, g_start, g_count, g_links = [0] * len(slaves), [0] * len(slaves), [], [], [], []
-        group_of = {}  # (slave, link index): the group of that link in the slave's refresh
-        for s in slaves:  # each slave's refresh links by source
-            groups = {}
-            for link in refresh.get(s.name, []):
-                groups.setdefault(index[link.src.name], []).append(link_index[id(link)])
-            pre_start[index[s.name]], pre_count[index[s.name]] = len(g_src), len(groups)
-            for src, ks in groups.items():
-                group_of.update({(s.name, k): len(g_src) for k in ks})
-                g_src.append(src)
-                g_start.append(len(g_links))
-                g_count.append(len(ks))
-                g_links += ks
-        p.gs_group = arr(c_int, [group_of[s.name, link_index[id(link)]] for s in slaves
-                                 for link in refresh.get(s.name, [])])
-        p.pre_start, p.pre_count = arr(c_int, pre_start), arr(c_int, pre_count)
-        p.g_src, p.g_start, p.g_count, p.g_links = (arr(c_int, g_src), arr(c_int, g_start), arr(c_int, g_count),
-                                                    arr(c_int, g_links))
-    replaced = {link_index[id(link)] for link in plan.replaced_rates}
-    batches = exchange_batches(links, plan.extrapolate, plan.simultaneous, replaced)
-    p.n_batches = len(batches)
-    p.b_kind = arr(c_int, [b.kind for b in batches])
-    p.b_slave = arr(c_int, [index[b.slave] for b in batches])
-    starts = [0]
-    for b in batches:
-        starts.append(starts[-1] + len(b.links))
-    p.b_start, p.b_count = arr(c_int, starts[:-1]), arr(c_int, [len(b.links) for b in batches])
-    p.b_links = arr(c_int, [k for b in batches for k in b.links])
-    p.b_vr = arr(c_uint, [vr for b in batches for vr in b.vrs])
-    # nothing is known of the slaves when the loop starts: every first get and set is made
-    p.version, p.rate_version = arr(c_ulong, [1] * len(slaves)), arr(c_ulong, [1] * len(slaves))
-    n_links = len(links)
-    p.l_seen, p.l_rate_seen = arr(c_ulong, [0] * n_links), arr(c_ulong, [0] * n_links)
-    p.l_raw, p.l_raw_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
-    p.l_held, p.l_held_rate = arr(c_double, [0.0] * n_links), arr(c_double, [0.0] * n_links)
-    p.l_holds = arr(c_int, [0] * n_links)
-    into_each = {}
-    for link in links:
-        into_each.setdefault(link.dst.name, []).append(link)
-    starts, counts, flat = _slices(slaves, index, into_each, link_index)
-    p.in_start, p.in_links = arr(c_int, starts), arr(c_int, flat)
-    words = [(n + 63) // 64 for n in counts]
-    p.w_start, p.w_count = arr(c_int, [sum(words[:i]) for i in range(len(slaves))]), arr(c_int, words)
-    slot = {k: j for i in range(len(slaves)) for j, k in enumerate(flat[starts[i]:starts[i] + counts[i]])}
-    dst = [index[l.dst.name] for l in links]
-    p.l_word = arr(c_int, [p.w_start[dst[k]] + slot[k] // 64 for k in range(n_links)])
-    p.l_bit = arr(c_ulonglong, [1 << (slot[k] % 64) for k in range(n_links)])
-    for kind in (0, 1):  # values, rates
-        p.waiting[kind], p.dirty[kind] = arr(c_ulonglong, [0] * sum(words)), arr(c_int, [0] * len(slaves))
-        p.l_wait[kind] = arr(c_double, [0.0] * n_links)
-    longest = max([len(b.links) for b in batches] + [len(v) for v in (*plan.into.values(), *plan.refresh.values())]
-                  + counts + [1])
-    p.pick, p.pick_vr, p.buf = arr(c_int, [0] * longest), arr(c_uint, [0] * longest), arr(c_double, [0.0] * longest)
-    p.ones = arr(c_int, [1] * longest)
+    table, vrs, slots, parts = _flatten(compiled)
+    keep.append(table)
+    p.ops, p.vrs, p.slots = table, arr(c_uint, vrs), arr(c_int, slots)
+    p.v = arr(c_double, [0.0] * compiled.n_slots)
+    longest = max([len(o.vrs) for pr in (*compiled.prologue, *compiled.period) for o in (*pr.ops, *pr.final)]
+                  + [1])
+    p.buf, p.ones = arr(c_double, [0.0] * longest), arr(c_int, [1] * longest)
+    p.n_prologue, p.n_period = len(compiled.prologue), len(compiled.period)
+    p.start, p.sample, p.end, p.final, p.final_end = (arr(c_int, [b[j] for b in parts]) for j in range(5))
     # the recorded outputs: one get call per slave and type, straight into the columns of data
     types = {"Real": 0, "Integer": 1, "Boolean": 2}
     groups: dict[tuple, list] = {}
