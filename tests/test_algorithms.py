@@ -92,6 +92,29 @@ def test_compiled_loop_equals_the_python_loop_bit_for_bit_in_multirate(rig, name
     assert np.array_equal(slow.values, fast.values)
 
 
+def test_step_multiples_of_a_long_common_period_run_in_the_python_loop(rig):
+    # the compiled loop repeats one program per period of the step multiples; 7 and 11 repeat
+    # only every 77 steps, more than it compiles (program.MAX_PERIOD), so the Python loop runs
+    from cosim.simulation.fastloop import program, run_fixed_step
+
+    system = load_system(QUARTER_CAR)
+    system.components["body"].step_multiple = 7
+    system.components["car"].step_multiple = 11
+    multirate = resolve(system, rig.fmus["car"].parent)
+    assert 7 * 11 > program.MAX_PERIOD
+    ex = Execution.create(multirate)
+    try:
+        gs = algorithms.make("gauss-seidel", 1e-3, True)
+        gs.prepare(ex)
+        assert run_fixed_step(ex, gs.loop_plan(ex), 10, 1, 0.0, [], np.empty((11, 0), order="F")) is None
+    finally:
+        ex.free()
+    record = ["body.body.a", "tire.tire.F"]
+    slow, fast = (simulate(multirate, record=record, fast=fast, stop_time=0.2) for fast in (False, True))
+    assert np.abs(slow["tire.tire.F"].diff()).max() > 0
+    assert np.array_equal(slow.values, fast.values)
+
+
 def test_same_ssp_in_ecos_and_here_agrees_to_1e9(rig, tmp_path, fmu_dir):
     ecospy = require_ecospy()
     from cosim.systems.ssp import write_ssp
@@ -265,18 +288,12 @@ def test_gauss_seidel_steps_every_slave_after_those_that_feed_it_outside_a_cycle
         ex.free()
 
 
-def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_are_set(fmu_dir):
-    # the compiled loop moves the exchange in one call per slave and level; the values equal
-    # the per-link exchange only if no output is read before an input it depends on is set
-    from cosim.simulation.execution import Execution
-    from cosim.simulation.fastloop.batches import (
-        READ,
-        READ_RATES,
-        WRITE,
-        WRITE_RATES,
-        exchange_batches,
-        unobserved,
-    )
+@pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("gauss-seidel", False), ("jacobi", True)])
+def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_its_order(fmu_dir, name, extrapolate):
+    # the compiled loop's program (fastloop/program.py) is worked out from the Python loop: every
+    # call it makes is one the Python loop makes too, so per step it moves at most as many values
+    # each way and steps every slave once, in the algorithm's order
+    from cosim.simulation.fastloop import program
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
@@ -284,38 +301,39 @@ def test_the_batched_exchange_reads_an_output_only_after_its_feedthrough_inputs_
                        fmu_dir)
     ex = Execution.create(resolved)
     try:
-        order = ex.order
-        batches = exchange_batches(order, extrapolate=True)
-        for reading, writing in ((READ, WRITE), (READ_RATES, WRITE_RATES)):
-            written, moved = set(), []
-            for b in batches:
-                if b.kind == writing:
-                    written |= {(order[k].dst.name, order[k].dst_name) for k in b.links}
-                elif b.kind == reading:
-                    for k in b.links:
-                        link = order[k]
-                        needs = {(link.src.name, u) for u in link.src.feedthrough.get(link.src_name, ())}
-                        fed = needs & {(l.dst.name, l.dst_name) for l in order}
-                        assert fed <= written, (link.src_name, fed - written)
-                        moved.append(k)
-            assert sorted(moved) == sorted(k for k, l in enumerate(order) if reading == READ or l.src.output_derivatives)
-        # body -> corners -> body -> evaluation: three levels of one get per source and one set per destination
-        values = [b for b in batches if b.kind in (READ, WRITE)]
-        assert len(values) < len(order) and any(ex.slaves[n].feedthrough for n in ex.slaves)
+        algorithm = algorithms.make(name, 1e-3, extrapolate)
+        algorithm.prepare(ex)
+        slaves = list(ex.slaves.values())
+        unbounded = [(-np.inf, np.inf)] * len(ex.order)
+        compiled = program.compile_plan(ex.order, slaves, algorithm.loop_plan(ex), [], unbounded)
+        assert len(compiled.period) == 1  # every slave steps every base step: one program repeats
 
-        # Gauss-Seidel sets the rates of links from slaves already stepped again before their
-        # destination steps; the exchange leaves out those no output derivative it reads depends on
-        gs = algorithms.make("gauss-seidel", 1e-3, True)
-        gs.prepare(ex)
-        index = {id(l): k for k, l in enumerate(order)}
-        skipped = unobserved(order, {index[id(l)] for l in gs.loop_plan(ex).replaced_rates})
-        read = {(order[j].src.name, u) for j in range(len(order)) if j not in skipped
-                for u in order[j].src.feedthrough.get(order[j].src_name, ())}
-        assert not {(order[k].dst.name, order[k].dst_name) for k in skipped} & read
-        before = {s.name for s in gs.order[:[s.name for s in gs.order].index("eval")]}
-        into_evaluation = {k for k, l in enumerate(order) if l.dst.name == "eval" and l.src.name in before}
-        assert into_evaluation and into_evaluation <= skipped  # its outputs feed nothing
-        rates = [k for b in exchange_batches(order, True, False, skipped) if b.kind == WRITE_RATES for k in b.links]
-        assert not set(rates) & skipped
+        calls = {}  # what one step of the Python loop calls, by FMI function: values moved
+
+        def counting(slave, method):
+            call = getattr(slave.fmu, method)
+
+            def counted(*args):
+                calls.setdefault(method, []).append((slave.name, len(args[0]) if method != "doStep" else 1))
+                return call(*args)
+            return counted
+
+        for slave in slaves:
+            for method in ("getReal", "setReal", "getRealOutputDerivatives", "setRealInputDerivatives", "doStep"):
+                setattr(slave.fmu, method, counting(slave, method))
+        ex.exchange(0.0, rates=extrapolate)
+        algorithm.step(ex, 0, 0.0)
+        python = {m: sum(n for _, n in c) for m, c in calls.items()}
+
+        ops = compiled.period[0].ops
+        moved = {kind: sum(len(o.vrs) for o in ops if o.kind == kind) for kind in program.CALLS}
+        assert moved[program.GET] <= python["getReal"] and moved[program.SET] <= python["setReal"]
+        assert moved[program.GET_RATES] <= python.get("getRealOutputDerivatives", 0)
+        assert moved[program.SET_RATES] <= python.get("setRealInputDerivatives", 0)
+        # and in fewer calls: the Python loop makes one per value
+        assert sum(1 for o in ops if o.kind in program.CALLS) < sum(len(c) for m, c in calls.items() if m != "doStep")
+        steps = [slaves[o.slave].name for o in ops if o.kind == program.STEP]
+        assert steps == [s for s, _ in calls["doStep"]]
+        assert steps == ([s.name for s in algorithm.order] if name == "gauss-seidel" else list(ex.slaves))
     finally:
         ex.free()

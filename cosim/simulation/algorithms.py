@@ -93,18 +93,7 @@ class GaussSeidel(Algorithm):
         if not self._real_links_only(ex):
             return None
         return LoopPlan(self.h, self.extrapolate, self.simultaneous, order=[s.name for s in self.order],
-                        refresh=self.inputs, into=self.into, replaced_rates=self.replaced_rates(ex))
-
-    def replaced_rates(self, ex):
-        """Links into a slave from one stepped before it: with extrapolation the refresh sets their
-        rate again (interpolating) before the slave steps, whatever the exchange set.  With
-        step multiples a source may not step before its destination, so then none."""
-        if not self.extrapolate or any(s.step_multiple != 1 for s in self.order):
-            return []
-        position = {s.name: k for k, s in enumerate(self.order)}
-        # every link into a slave is among its refresh links (upstream_links starts from them)
-        return [l for l in ex.order if l.type == "Real" and l.dst.can_interpolate
-                and position[l.src.name] < position[l.dst.name]]
+                        refresh=self.inputs, into=self.into)
 
     def step(self, ex, n, t0):
         t = t0 + n * self.h

@@ -1,10 +1,10 @@
 """The compiled fixed-step loop: master_loop.c, built once with the system C compiler.
 
 An algorithm that the loop can run describes itself as a ``LoopPlan`` (its
-``loop_plan``); connections and probes are flattened into index arrays and the FMUs'
-own function pointers are handed to C, so a whole simulation is one ctypes call.
-The Python loop (the algorithms' ``step``) stays the specification: the compiled
-loop gives the same numbers bit for bit."""
+``loop_plan``); program.py compiles it with the system's links into the ops of one base
+step, which go to C as arrays with the FMUs' own function pointers, so a whole simulation
+is one ctypes call.  The Python loop (Execution.exchange and the algorithms' ``step``)
+stays the specification: the compiled loop gives the same numbers bit for bit."""
 
 from __future__ import annotations
 
@@ -22,8 +22,6 @@ from ctypes import (
     c_int,
     c_long,
     c_uint,
-    c_ulong,
-    c_ulonglong,
     c_void_p,
     cast,
     create_string_buffer,
@@ -63,7 +61,6 @@ class LoopPlan:
     order: list[str] | None = None
     refresh: dict[str, list] = field(default_factory=dict)
     into: dict[str, list] = field(default_factory=dict)
-    replaced_rates: list = field(default_factory=list)  # links whose exchanged rate the refresh sets again
 
 
 class Op(Structure):
