@@ -337,3 +337,35 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
         assert steps == ([s.name for s in algorithm.order] if name == "gauss-seidel" else list(ex.slaves))
     finally:
         ex.free()
+
+
+def test_the_compiled_program_reads_an_output_without_declared_dependencies_again_after_any_set():
+    # FMI: an output whose dependencies the model description leaves out may depend on every
+    # input, so the compiled loop may not keep a value read before an input of its slave was set
+    from types import SimpleNamespace
+
+    from cosim.simulation.execution import Link
+    from cosim.simulation.fastloop import LoopPlan, program
+
+    def slave(name, may_depend):
+        return SimpleNamespace(name=name, step_multiple=1, can_interpolate=False, output_derivatives=False,
+                               inputs={"u"}, may_depend=may_depend, feedthrough={"y": set()})
+
+    a, b = slave("a", {"y": set()}), slave("b", {"y": {"u"}})
+    links = [Link(a, 1, b, 0, 1.0, 0.0, "y", "u"), Link(b, 1, a, 0, 1.0, 0.0, "y", "u")]
+    unbounded = [(-np.inf, np.inf)] * 2
+
+    def gets_of_b_after_its_set(may_depend):
+        b.may_depend = {"y": may_depend}
+        compiled = program.compile_plan(links, [a, b], LoopPlan(1e-3, False), [], unbounded)
+        ops = compiled.period[0].ops
+        sets = [i for i, o in enumerate(ops) if o.kind == program.SET and o.slave == 1]
+        return [i for i, o in enumerate(ops) if o.kind == program.GET and o.slave == 1 and i > sets[0]]
+
+    assert gets_of_b_after_its_set({"u"})  # declared: b.y depends on b.u and is read after it is set
+    assert not gets_of_b_after_its_set(set())  # declared independent: read once, before
+    b.may_depend = {}  # undeclared: the compiler takes every input, as the model description means
+    compiled = program.compile_plan(links, [a, b], LoopPlan(1e-3, False), [], unbounded)
+    ops = compiled.period[0].ops
+    first_set = next(i for i, o in enumerate(ops) if o.kind == program.SET and o.slave == 1)
+    assert any(o.kind == program.GET and o.slave == 1 for o in ops[first_set:])

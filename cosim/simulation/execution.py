@@ -20,6 +20,12 @@ class Slave:
         self.name, self.md, self.step_multiple = name, md, step_multiple
         self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
                             for u in md.outputs}
+        # an output without declared dependencies may depend on every input (FMI): a master
+        # that keeps a value it read must read such an output again after any set
+        inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+        self.may_depend = {u.variable.name: inputs if u.dependencies is None else self.feedthrough[u.variable.name]
+                           for u in md.outputs}
+        self.inputs = inputs
         cs = md.coSimulation
         self.output_derivatives = (cs.maxOutputDerivativeOrder or 0) >= 1
         self.can_rollback = bool(cs.canGetAndSetFMUstate)

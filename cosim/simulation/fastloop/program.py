@@ -81,6 +81,7 @@ class _Compiler:
         self.cache: dict = {}   # (slave, vr) -> symbol of the raw value
         self.rcache: dict = {}  # (slave, vr) -> symbol of the raw output derivative
         self.cse: dict = {}
+        self.ever_waiting: set = set()  # slots a value waiting to be set has been in
         self.last = [ZERO] * len(links)
         self.rate = [ZERO] * len(links)
         self.ops: list = []
@@ -89,7 +90,8 @@ class _Compiler:
         self.values_changed_at: dict = {}  # a step or a set of values
         self.set_at: dict = {}       # (slave, input name) -> op index
         self.rate_set_at: dict = {}
-        self.depends = {i: s.feedthrough for i, s in enumerate(slaves)}
+        self.depends = {i: s.may_depend for i, s in enumerate(slaves)}
+        self.all_inputs = {i: s.inputs for i, s in enumerate(slaves)}
 
     # ---------------------------------------------------------------- symbols
 
@@ -107,16 +109,16 @@ class _Compiler:
         the link's own first (every use of the symbol follows it); what waits to be set with
         anything else in it is set first."""
         current = (slot, self.gen[slot])
-        for k in range(len(self.links)):
-            for name, values in (("last", self.last), ("rate", self.rate)):
-                if values[k] == current:
-                    kept = self._slot((name, k))
-                    self._rename(current, (kept, self._overwrite(kept)[1]))
-                    self._emit(Op(COPY, out=kept, ins=(slot,)))
-        for waits, rates in ((self.waiting, False), (self.waiting_rates, True)):
-            for d, entries in waits.items():
-                if any(sym[0] == slot for sym, _ in entries.values()):
-                    self._flush(d, rates)
+        for name, values in (("last", self.last), ("rate", self.rate)):
+            if current in values:
+                kept = self._slot((name, values.index(current)))
+                self._rename(current, self._overwrite(kept))
+                self._emit(Op(COPY, out=kept, ins=(slot,)))
+        if slot in self.ever_waiting:
+            for waits, rates in ((self.waiting, False), (self.waiting_rates, True)):
+                for d, entries in waits.items():
+                    if entries and any(sym[0] == slot for sym, _ in entries.values()):
+                        self._flush(d, rates)
         self.gen[slot] += 1
         return (slot, self.gen[slot])
 
@@ -131,6 +133,7 @@ class _Compiler:
             for vr, (v, name) in waits.items():
                 if v == old:
                     waits[vr] = (new, name)
+                    self.ever_waiting.add(new[0])
         for key, (v, checked) in self.cse.items():
             if v == old:
                 self.cse[key] = (new, checked)
@@ -179,16 +182,21 @@ class _Compiler:
         for name in inputs:
             (self.rate_set_at if rates else self.set_at)[d, name] = at
         for key, (_, out) in [(k, v) for k, v in self.rcache.items() if k[0] == d]:
-            if step or not rates or self.depends[d].get(out, set()) & inputs:
+            if step or not rates or self._depends(d, out) & inputs:
                 del self.rcache[key]
         if rates:
             return
         for key, (_, out) in [(k, v) for k, v in self.cache.items() if k[0] == d]:
-            if step or self.depends[d].get(out, set()) & inputs:
+            if step or self._depends(d, out) & inputs:
                 del self.cache[key]
 
+    def _depends(self, s, name):
+        """The inputs of slave s that its variable ``name`` may depend on: all of them for a
+        variable that is not an output with declared dependencies."""
+        return self.depends[s].get(name, self.all_inputs[s])
+
     def _get(self, s, vr, name):
-        deps = self.depends[s].get(name, set())
+        deps = self._depends(s, name)
         if any(n in deps for _, n in self.waiting[s].values()):
             self._flush(s)
         hit = self.cache.get((s, vr))
@@ -203,7 +211,7 @@ class _Compiler:
     def _get_rate(self, s, vr, name):
         """An output derivative: it depends on every input value (through the state derivatives)
         and on the rates of the inputs the output depends on."""
-        deps = self.depends[s].get(name, set())
+        deps = self._depends(s, name)
         if self.waiting[s]:
             self._flush(s)
         if any(n in deps for _, n in self.waiting_rates[s].values()):
@@ -253,6 +261,7 @@ class _Compiler:
             waits.pop(vr, None)
         else:
             waits[vr] = (sym, link.dst_name)
+            self.ever_waiting.add(sym[0])
 
     def _write_rate(self, k, sym):
         if self.links[k].dst.can_interpolate:
@@ -391,6 +400,7 @@ def compile_plan(links, slaves, plan, probed, input_ranges) -> Compiled | None:
         c.sample()
         final = c.final()
         c.step(n % period)
+        c.cse = {key: v for key, v in c.cse.items() if c._fresh(v[0])}  # what is overwritten is no help
         programs.append(Program(c.ops, final))
         states.append(c.state())
         if n >= period and states[n] == states[n - period]:
