@@ -138,6 +138,8 @@ class Execution:
     resolved: ResolvedSystem
     slaves: dict[str, Slave] = field(default_factory=dict)
     links: list[Link] = field(default_factory=list)
+    # the compiled loop's programs by plan (fastloop): a reset execution has the same links
+    programs: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def create(cls, resolved: ResolvedSystem, tolerance=None) -> "Execution":

@@ -163,11 +163,16 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     slaves = list(ex.slaves.values())
     index = {s.name: i for i, s in enumerate(slaves)}
     links = ex.order
-    ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
-    bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
-    compiled = compile_plan(links, slaves, plan, sorted({index[pr.component] for pr in probes}), bounds)
-    if compiled is None:
+    probed = sorted({index[pr.component] for pr in probes})
+    key = (plan.h, plan.extrapolate, plan.simultaneous, tuple(plan.order or ()), tuple(probed))
+    if key not in ex.programs:  # a sweep runs the same plan on the same execution point after point
+        ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
+        bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
+        compiled = compile_plan(links, slaves, plan, probed, bounds)
+        ex.programs[key] = (compiled, _flatten(compiled)) if compiled is not None else None
+    if ex.programs[key] is None:
         return None
+    compiled, (table, vrs, slots, parts) = ex.programs[key]
     lib = _library()
     keep = []  # ctypes arrays must outlive the call
     p = Plan()
@@ -185,7 +190,6 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.set_rid = arr(c_void_p, [_fn(s, "fmi2SetRealInputDerivatives") if s.can_interpolate else 0 for s in slaves])
     p.get_rod = arr(c_void_p, [_fn(s, "fmi2GetRealOutputDerivatives") if s.output_derivatives else 0 for s in slaves])
     p.names = arr(c_char_p, [s.name.encode() for s in slaves])
-    table, vrs, slots, parts = _flatten(compiled)
     keep.append(table)
     p.ops, p.vrs, p.slots = table, arr(c_uint, vrs), arr(c_int, slots)
     p.v = arr(c_double, [0.0] * compiled.n_slots)
