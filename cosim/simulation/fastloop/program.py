@@ -47,6 +47,7 @@ class Op:
     x: float = 0.0
     y: float = 0.0
     check: tuple | None = None  # (slave, vr, lo, hi): where a refused value is set at once
+    read: tuple | None = None   # (step, link) of the exchange's rate read this op scales
 
 
 @dataclass
@@ -66,8 +67,11 @@ class Compiled:
 
 
 class _Compiler:
-    def __init__(self, links, slaves, plan, probed, input_ranges):
+    def __init__(self, links, slaves, plan, probed, input_ranges, unseen=frozenset()):
         self.links, self.slaves, self.plan = links, slaves, plan
+        # (step, link) of the exchange's rate reads left out: in an earlier compilation nothing
+        # read them before the algorithm replaced them; their symbol is that of a slot never written
+        self.unseen, self.n = unseen, 0
         self.index = {s.name: i for i, s in enumerate(slaves)}
         self.probed = probed  # slave indices with recorded variables
         self.ranges = input_ranges  # per link: (lo, hi) of its destination input
@@ -248,9 +252,14 @@ class _Compiler:
         link = self.links[k]
         if not link.src.output_derivatives:
             return ZERO
+        if (self.n, k) in self.unseen:
+            return (self._slot(("unseen",)), 0)
         raw = self._get_rate(self.index[link.src.name], link.src_vr, link.src_name)
-        return self._arith(TIMES, ("times", k), (raw,), link.factor,
-                           check=(self.index[link.dst.name], link.dst_vr, -FINITE, FINITE))
+        sym = self._arith(TIMES, ("times", k), (raw,), link.factor,
+                          check=(self.index[link.dst.name], link.dst_vr, -FINITE, FINITE))
+        if self.ops and self.ops[-1].kind == TIMES and self.ops[-1].out == sym[0]:
+            self.ops[-1].read = (self.n, k)
+        return sym
 
     def _write(self, k, sym, rates=False):
         link = self.links[k]
@@ -386,15 +395,35 @@ class _Compiler:
 
 def compile_plan(links, slaves, plan, probed, input_ranges) -> Compiled | None:
     """The programs of ``plan`` on ``links`` between ``slaves``, or None when the step multiples
-    repeat only after more than MAX_PERIOD steps (the Python loop runs those)."""
+    repeat only after more than MAX_PERIOD steps (the Python loop runs those).
+
+    A rate the exchange reads that Gauss-Seidel replaces before anything sees it is left out
+    with its get; its get may still have set the rates waiting for its slave, so the program is
+    compiled again without those reads, as long as that leaves out more."""
     period = 1
     for s in slaves:
         period = period * s.step_multiple // math.gcd(period, s.step_multiple)
     if period > MAX_PERIOD:
         return None
-    c = _Compiler(links, slaves, plan, probed, input_ranges)
+    best, unseen = None, frozenset()
+    for _ in range(4):
+        compiled, unread = _compile(links, slaves, plan, probed, input_ranges, period, unseen)
+        if compiled is None:
+            break  # a read left out was needed after all: keep the last program that worked
+        best = compiled
+        if unread <= unseen:
+            break
+        unseen = unseen | unread
+    return best
+
+
+def _compile(links, slaves, plan, probed, input_ranges, period, unseen):
+    """The programs with the exchange's rate reads ``unseen`` left out, and the reads whose values
+    nothing uses; (None, None) if one left out is used."""
+    c = _Compiler(links, slaves, plan, probed, input_ranges, unseen)
     programs, states = [], []
     for n in range(4 * period + 8):
+        c.n = n
         c.ops, c.stepped_at, c.values_changed_at, c.set_at, c.rate_set_at = [], {}, {}, {}, {}
         c.exchange()
         c.sample()
@@ -405,8 +434,13 @@ def compile_plan(links, slaves, plan, probed, input_ranges) -> Compiled | None:
         states.append(c.state())
         if n >= period and states[n] == states[n - period]:
             compiled = Compiled(programs[:n - period + 1], programs[n - period + 1:], len(c.gen))
+            reads = {o.read for p in programs for o in p.ops if o.read is not None}
             _prune(compiled)
-            return compiled
+            kept = [o for p in (*compiled.prologue, *compiled.period) for o in (*p.ops, *p.final)]
+            never = c.slot_of.get(("unseen",))
+            if never is not None and any(never in _uses(o) for o in kept):
+                return None, None
+            return compiled, reads - {o.read for o in kept if o.read is not None}
     raise AssertionError("the compiled loop's programs did not settle into a period")  # pragma: no cover
 
 
