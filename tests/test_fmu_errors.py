@@ -140,3 +140,34 @@ def test_default_corner_starts_at_rest(core_fmus):
     assert np.allclose(list(d), 0.0, atol=1e-12)
     car.free()
     body.free()
+
+
+def test_a_refused_value_stops_a_set_of_several_with_the_values_before_it_stored(core_fmus):
+    """The runtime takes a call's values in turn: the first refused ends the call, the ones before
+    it are stored (and make the outputs stale), the ones after it are not."""
+    inst = Instance(core_fmus["Tire"], "CS").start()
+    ref = Instance(core_fmus["Tire"], "CS", name="ref").start()
+    hub_z, road_z, road_dz, force = (inst.vr[n] for n in ("hub.z", "road.z", "road.dz", "tire.F"))
+    inst.getReal([force])  # outputs evaluated: the stored value must make them stale again
+    with pytest.raises(FMUError):
+        inst.setReal([hub_z, road_z, road_dz], [-0.001, math.nan, 0.5])
+    assert "Tire: 'road.z' may not be set to NaN" in inst.log
+    assert inst.getReal([hub_z, road_z, road_dz]) == [-0.001, 0.0, 0.0]
+    ref.setReal([hub_z], [-0.001])
+    assert inst.getReal([force]) == ref.getReal([force])
+    with pytest.raises(FMUError):
+        inst.setReal([hub_z, force, road_dz], [-0.002, 1.0, 0.5])
+    assert "Tire: 'tire.F' is computed by the model and cannot be set" in inst.log
+    assert inst.getReal([hub_z, road_dz]) == [-0.002, 0.0]
+    # a rate refused the same way: the rate before it holds, as the output derivative shows
+    with pytest.raises(FMUError):
+        inst.setRealInputDerivatives([hub_z, road_z, road_dz], [1, 2, 1], [0.3, 0.4, 0.5])
+    assert "fmi2SetRealInputDerivatives: order 2 for 'road.z'; only order 1 is supported" in inst.log
+    ref.setReal([hub_z], [-0.002])
+    ref.setRealInputDerivatives([hub_z], [1], [0.3])
+    assert inst.getRealOutputDerivatives([force], [1]) == ref.getRealOutputDerivatives([force], [1])
+    with pytest.raises(FMUError):  # a get stops at an unknown value reference, as a set does
+        inst.getReal([hub_z, 999])
+    assert "fmi2GetReal: unknown value reference 999" in inst.log
+    inst.free()
+    ref.free()

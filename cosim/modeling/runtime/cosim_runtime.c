@@ -103,7 +103,7 @@ static const char *state_name(int s) {
     }
 }
 
-int cr_allowed(cosim_instance *m, const char *fn, int states, int need_type) {
+CR_NOINLINE int cr_refuse(cosim_instance *m, const char *fn, int states, int need_type) {
     if (!m) return 0;
     if (need_type >= 0 && m->type != need_type) {
         cr_fail(m, "%s: %s is not available in %s", fn,
@@ -121,8 +121,7 @@ int cr_allowed(cosim_instance *m, const char *fn, int states, int need_type) {
 /* ------------------------------------------------------------- evaluation */
 
 static void invalidate(cosim_instance *m) {
-    m->derivatives_valid = 0;
-    m->outputs_valid = 0;
+    m->fresh &= FRESH_EXTENSION;
     m->rod_valid = 0;
 }
 
@@ -159,13 +158,14 @@ static int remember_setup(cosim_instance *m) {
     return copy_strings(m, m->setup_s, m->v.s);
 }
 
-static int ensure_extension(cosim_instance *m) {
+/* The slow half of ensure_extension, out of line: most calls find the extension ready, and
+ * keeping this (with its message buffer) apart lets that test inline into every caller. */
+static CR_NOINLINE int set_up_extension(cosim_instance *m) {
     char msg[512];
-    if (m->extension_ready) return CR_OK;
     cosim_calculate_parameters(&m->v);
     m->v.step_constants_valid = 0;
     if (m->extension_alive && same_setup(m)) {
-        m->extension_ready = 1;
+        m->fresh |= FRESH_EXTENSION;
         return CR_OK;
     }
     msg[0] = 0;
@@ -175,8 +175,12 @@ static int ensure_extension(cosim_instance *m) {
         return cr_fail(m, "%s: initialization failed: %s", INFO.model_name, msg);
     if (remember_setup(m) != CR_OK) return cr_fail(m, "%s: out of memory", INFO.model_name);
     m->extension_alive = 1;
-    m->extension_ready = 1;
+    m->fresh |= FRESH_EXTENSION;
     return CR_OK;
+}
+
+static inline int ensure_extension(cosim_instance *m) {
+    return (m->fresh & FRESH_EXTENSION) ? CR_OK : set_up_extension(m);
 }
 
 /* 1 if no x[k] is infinite or NaN: an exponent of all ones, tested without a branch per
@@ -202,23 +206,29 @@ static int check_finite(cosim_instance *m, const int *vrs, int n, const char *wh
     return CR_OK;
 }
 
-static int ensure_derivatives(cosim_instance *m) {
-    if (m->derivatives_valid) return CR_OK;
+/* The evaluations behind ensure_derivatives and ensure_outputs, out of line for the same
+ * reason as set_up_extension: a get usually finds them valid. */
+static CR_NOINLINE int evaluate_derivatives(cosim_instance *m) {
     if (ensure_extension(m) != CR_OK) return CR_ERROR;
     cosim_derivatives(&m->v);
     if (check_finite(m, INFO.derivative_vr, INFO.n_states, "derivative") != CR_OK) return CR_ERROR;
-    m->derivatives_valid = 1;
+    m->fresh |= FRESH_DERIVATIVES;
     return CR_OK;
 }
 
-static int ensure_outputs(cosim_instance *m) {
-    if (m->outputs_valid) return CR_OK;
+static CR_NOINLINE int evaluate_outputs(cosim_instance *m) {
     if (ensure_extension(m) != CR_OK) return CR_ERROR;
     cosim_outputs(&m->v);
     if (check_finite(m, INFO.computed_vr, INFO.n_computed, "output") != CR_OK) return CR_ERROR;
-    m->outputs_valid = 1;
+    m->fresh |= FRESH_OUTPUTS;
     return CR_OK;
 }
+
+static inline int ensure_derivatives(cosim_instance *m) {
+    return (m->fresh & FRESH_DERIVATIVES) ? CR_OK : evaluate_derivatives(m);
+}
+
+static inline int ensure_outputs(cosim_instance *m) { return (m->fresh & FRESH_OUTPUTS) ? CR_OK : evaluate_outputs(m); }
 
 /* ----------------------------------------------------------- value checks */
 
@@ -267,13 +277,25 @@ static void rhs(cosim_instance *m, double t0, double t, const double *x, double 
     for (k = 0; k < INFO.n_states; k++) dx[k] = m->v.r[INFO.derivative_vr[k]];
 }
 
+/* Substeps of an RK4 step of h, at most h_sub each.  A master keeps h from step to step:
+ * the last count is reused while h and h_sub are those it was computed from. */
+static int rk4_substeps(cosim_instance *m, double h) {
+    int nsub;
+    if (h == m->rk4_h && m->h_sub == m->rk4_h_sub) return m->rk4_nsub;
+    nsub = (int)ceil(h / m->h_sub - 1e-9);
+    if (nsub < 1) nsub = 1;
+    m->rk4_h = h;
+    m->rk4_h_sub = m->h_sub;
+    m->rk4_nsub = nsub;
+    return nsub;
+}
+
 /* Classic RK4 with equal substeps; substep k starts at t0 + k*dt exactly. */
 static int step_rk4(cosim_instance *m, double t0, double h) {
     int n = INFO.n_states, j, k, nsub;
     double *x = m->work, *xt = x + n, *k1 = xt + n, *k2 = k1 + n, *k3 = k2 + n, *k4 = k3 + n;
     double dt;
-    nsub = (int)ceil(h / m->h_sub - 1e-9);
-    if (nsub < 1) nsub = 1;
+    nsub = rk4_substeps(m, h);
     dt = h / nsub;
     for (j = 0; j < n; j++) x[j] = m->v.r[INFO.state_vr[j]];
     for (k = 0; k < nsub; k++) {
@@ -405,9 +427,28 @@ static void load_start_values(cosim_instance *m) {
     for (k = 0; k < INFO.n_inputs; k++) m->du[k] = 0.0;
     m->v.time = 0.0;
     m->h_adaptive = 0.0;
-    m->extension_ready = 0;
+    m->fresh &= ~FRESH_EXTENSION;
     m->v.step_constants_valid = 0;
     invalidate(m);
+}
+
+/* The tables behind the common case of a get or set (see cosim_runtime.h), from the model's
+ * declarations and the roles. */
+static void fill_fast_tables(cosim_instance *m) {
+    int k;
+    for (k = 0; k < INFO.n_real; k++) {
+        const cosim_real_var *var = &INFO.reals[k];
+        m->input_of[k] = m->role[k] == ROLE_INPUT ? m->role_index[k] : -1;
+        m->get_needs[k] = FRESH_EXTENSION | (m->role[k] == ROLE_DERIVATIVE ? FRESH_DERIVATIVES : 0) |
+                          (m->role[k] == ROLE_COMPUTED ? FRESH_OUTPUTS : 0);
+        if (var->kind == COSIM_INPUT) {
+            m->input_range[k].lo = var->min > -DBL_MAX ? var->min : -DBL_MAX;
+            m->input_range[k].hi = var->max < DBL_MAX ? var->max : DBL_MAX;
+        } else {
+            m->input_range[k].lo = HUGE_VAL;
+            m->input_range[k].hi = -HUGE_VAL;
+        }
+    }
 }
 
 cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *instance_name, int type,
@@ -447,6 +488,9 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->u0 = (double *)alloc(m, INFO.n_inputs, sizeof(double));
     m->role = (int *)alloc(m, INFO.n_real, sizeof(int));
     m->role_index = (int *)alloc(m, INFO.n_real, sizeof(int));
+    m->input_range = alloc(m, INFO.n_real, sizeof *m->input_range);
+    m->input_of = (int *)alloc(m, INFO.n_real, sizeof(int));
+    m->get_needs = (int *)alloc(m, INFO.n_real, sizeof(int));
     n_work = 10 * (INFO.n_states > 0 ? INFO.n_states : 1);
     m->work = (double *)alloc(m, n_work, sizeof(double));
     m->next = (double *)alloc(m, INFO.n_discrete, sizeof(double));
@@ -459,7 +503,8 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->setup_s = (char **)alloc(m, INFO.n_string, sizeof(char *));
     if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du ||
         !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants ||
-        !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s) {
+        !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s || !m->input_range || !m->input_of ||
+        !m->get_needs) {
         cr_fail(m, "%s: out of memory", fn);
         return NULL;
     }
@@ -479,6 +524,7 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
         m->role[INFO.computed_vr[k]] = ROLE_COMPUTED;
         m->role_index[INFO.computed_vr[k]] = k;
     }
+    fill_fast_tables(m);
     m->discrete_base = INFO.n_discrete > 0 ? INFO.discrete_vr[0] : -1;
     for (k = 1; k < INFO.n_discrete; k++)
         if (INFO.discrete_vr[k] != INFO.discrete_vr[0] + k) m->discrete_base = -1;
@@ -508,6 +554,9 @@ void cr_free_instance(cosim_instance *m) {
     release(m, m->u0);
     release(m, m->role);
     release(m, m->role_index);
+    release(m, m->input_range);
+    release(m, m->input_of);
+    release(m, m->get_needs);
     release(m, m->work);
     release(m, m->next);
     release(m, m->v.step_constants);
@@ -545,7 +594,7 @@ int cr_exit_initialization(cosim_instance *m) {
                            m->v.i[k], var->min, var->max);
     }
     /* an extension set up during initialization mode is kept: every parameter set since
-     * then has cleared extension_ready, and setting one up again can be costly (a road
+     * then has cleared FRESH_EXTENSION, and setting one up again can be costly (a road
      * synthesizes its grid) */
     invalidate(m);
     if (ensure_derivatives(m) != CR_OK || ensure_outputs(m) != CR_OK) return CR_ERROR;
@@ -604,8 +653,58 @@ int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, double x) {
     if (check_settable(m, var->name, var->kind) != CR_OK) return CR_ERROR;
     if (check_real(m, (int)vr, x) != CR_OK) return CR_ERROR;
     m->v.r[vr] = x;
-    if (var->kind == COSIM_PARAMETER) m->extension_ready = 0;
+    if (var->kind == COSIM_PARAMETER) m->fresh &= ~FRESH_EXTENSION;
     invalidate(m);
+    return CR_OK;
+}
+
+/* cr_set_real out of line: the sets' common path stays short without its checks. */
+static CR_NOINLINE int set_real_checked(cosim_instance *m, const char *fn, unsigned vr, double x) {
+    return cr_set_real(m, fn, vr, x);
+}
+
+/* Values set one call at a time, as cr_set_real would one by one, but an input within its
+ * range (the common case) is stored at once and the call invalidates once.  A value refused
+ * stops the call with the values before it stored, as before. */
+int cr_set_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const double x[]) {
+    size_t k;
+    for (k = 0; k < n; k++) {
+        unsigned r = vr[k];
+        if (r < (unsigned)INFO.n_real && x[k] >= m->input_range[r].lo && x[k] <= m->input_range[r].hi)
+            m->v.r[r] = x[k];
+        else if (set_real_checked(m, fn, r, x[k]) != CR_OK) {
+            if (k > 0) invalidate(m);
+            return CR_ERROR;
+        }
+    }
+    if (n > 0) invalidate(m);
+    return CR_OK;
+}
+
+/* Reals read in one call, each brought up to date first as cr_prepare_real does, only as far
+ * as it needs (a master reads outputs after every input it sets).  One test per value (its
+ * get_needs against what is fresh) tells whether that has anything to do: during a get
+ * nothing becomes stale.  The first unknown or non-finite value stops the call, the values
+ * before it written. */
+int cr_get_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, double value[]) {
+    size_t k;
+    int stale = ~m->fresh;
+    const int *needs = m->get_needs;
+    const double *reals = m->v.r; /* in locals: the compiler cannot tell that value[] is not them */
+    for (k = 0; k < n; k++) {
+        unsigned r = vr[k];
+        double x;
+        if (r >= (unsigned)INFO.n_real) return cr_fail(m, "%s: unknown value reference %u", fn, r);
+        if (needs[r] & stale) {
+            if (cr_prepare_real(m, r) != CR_OK) return CR_ERROR;
+            stale = ~m->fresh;
+            reals = m->v.r;
+        }
+        x = value[k] = reals[r];
+        if (!isfinite(x))
+            return cr_fail(m, "%s: '%s' is %s at t = %.17g s", fn, INFO.reals[r].name, isnan(x) ? "NaN" : "infinite",
+                           m->v.time);
+    }
     return CR_OK;
 }
 
@@ -618,7 +717,7 @@ int cr_set_int(cosim_instance *m, const char *fn, unsigned vr, int x) {
         return cr_fail(m, "%s: '%s' = %d is outside its allowed range [%d, %d]", INFO.model_name, var->name, x,
                        var->min, var->max);
     m->v.i[vr] = x;
-    m->extension_ready = 0;
+    m->fresh &= ~FRESH_EXTENSION;
     invalidate(m);
     return CR_OK;
 }
@@ -629,7 +728,7 @@ int cr_set_bool(cosim_instance *m, const char *fn, unsigned vr, int x) {
     var = &INFO.bools[vr];
     if (check_settable(m, var->name, var->kind) != CR_OK) return CR_ERROR;
     m->v.b[vr] = x ? 1 : 0;
-    m->extension_ready = 0;
+    m->fresh &= ~FRESH_EXTENSION;
     invalidate(m);
     return CR_OK;
 }
@@ -643,7 +742,7 @@ int cr_set_string(cosim_instance *m, const char *fn, unsigned vr, const char *s)
     release(m, m->strings[vr]);
     m->strings[vr] = copy;
     m->v.s[vr] = copy;
-    m->extension_ready = 0;
+    m->fresh &= ~FRESH_EXTENSION;
     invalidate(m);
     return CR_OK;
 }
@@ -725,7 +824,7 @@ int cr_set_state(cosim_instance *m, const char *fn, void *state) {
     memcpy(m->v.b, s->b, sizeof(int) * INFO.n_bool);
     /* the state may hold other parameter values */
     m->v.step_constants_valid = 0;
-    m->extension_ready = 0;
+    m->fresh &= ~FRESH_EXTENSION;
     invalidate(m);
     return CR_OK;
 }
@@ -974,6 +1073,28 @@ int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int 
     return CR_OK;
 }
 
+static CR_NOINLINE int set_input_derivative_checked(cosim_instance *m, const char *fn, unsigned vr, int order,
+                                                    double value) {
+    return cr_set_input_derivative(m, fn, vr, order, value);
+}
+
+/* Rates set in one call, as cr_set_input_derivative would one by one; an input's finite
+ * rate of order 1 (the common case) is stored at once.  The first refused stops the call. */
+int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
+                             const double value[]) {
+    size_t k;
+    for (k = 0; k < n; k++) {
+        unsigned r = vr[k];
+        int i = r < (unsigned)INFO.n_real ? m->input_of[r] : -1;
+        if (i >= 0 && order[k] == 1 && fabs(value[k]) <= DBL_MAX) {
+            if (m->du[i] != value[k]) m->rod_valid = 0; /* as cr_set_input_derivative */
+            m->du[i] = value[k];
+        } else if (set_input_derivative_checked(m, fn, r, order[k], value[k]) != CR_OK)
+            return CR_ERROR;
+    }
+    return CR_OK;
+}
+
 int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t nvr, const int order[],
                           double value[]) {
     int ns = INFO.n_states, k;
@@ -1021,12 +1142,19 @@ static void store_discrete(cosim_instance *m) {
     for (k = 0; k < INFO.n_discrete; k++) m->v.r[INFO.discrete_vr[k]] = m->next[k];
 }
 
+/* fmax(1, |t|), the scale of the time tolerances (1 for a NaN t, as fmax gives), without
+ * fmax's call into libm. */
+static inline double time_scale(double t) {
+    double a = fabs(t);
+    return a > 1.0 ? a : 1.0;
+}
+
 int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
     int k, rc = 0;
     if (!(h > 0) || !isfinite(h)) return cr_fail(m, "%s: communication step size must be positive, got %g", fn, h);
-    if (!(fabs(t0 - m->v.time) <= 1e-9 * fmax(1.0, fabs(t0)))) /* so written that a NaN t0 is refused too */
+    if (!(fabs(t0 - m->v.time) <= 1e-9 * time_scale(t0))) /* so written that a NaN t0 is refused too */
         return cr_fail(m, "%s: step starts at t = %.17g s but the FMU is at t = %.17g s", fn, t0, m->v.time);
-    if (m->stop_time_defined && t0 + h > m->stop_time + 1e-9 * fmax(1.0, fabs(m->stop_time)))
+    if (m->stop_time_defined && t0 + h > m->stop_time + 1e-9 * time_scale(m->stop_time))
         return cr_fail(m, "%s: the step to t = %.17g s goes past the stop time %.17g s set at setup", fn, t0 + h,
                        m->stop_time);
     /* the substep count is an int, and a step of more substeps than this does not end in useful time */
@@ -1034,14 +1162,16 @@ int cr_do_step(cosim_instance *m, const char *fn, double t0, double h) {
         return cr_fail(m, "%s: a communication step of %g s needs %.3g RK4 substeps of %g s (at most %g); "
                        "take shorter steps", INFO.model_name, h, ceil(h / m->h_sub), m->h_sub, RK4_MAX_SUBSTEPS);
     if (ensure_extension(m) != CR_OK) return CR_ERROR;
-    for (k = 0; k < INFO.n_inputs; k++) m->u0[k] = m->v.r[INFO.input_vr[k]];
+    /* the integrator moves the inputs along their rates (rhs): they are put back after it */
+    if (INFO.n_states > 0)
+        for (k = 0; k < INFO.n_inputs; k++) m->u0[k] = m->v.r[INFO.input_vr[k]];
     /* d[n+1] = f(d[n], u[n], x[n], h): evaluated from the values at the start of the step */
     if (INFO.n_discrete > 0) cosim_discrete_update(&m->v, h, m->next);
     if (INFO.n_states > 0) {
         if (m->v.i[INFO.vr_solver_method] == 2) rc = step_dopri(m, t0, h);
         else rc = step_rk4(m, t0, h);
+        for (k = 0; k < INFO.n_inputs; k++) m->v.r[INFO.input_vr[k]] = m->u0[k];
     }
-    for (k = 0; k < INFO.n_inputs; k++) m->v.r[INFO.input_vr[k]] = m->u0[k];
     store_discrete(m);
     m->v.time = t0 + h;
     m->last_update = m->v.time;

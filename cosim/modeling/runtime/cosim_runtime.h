@@ -14,6 +14,13 @@
 
 #include "cosim_model.h"
 
+/* Keeps a rarely taken path out of its callers, so that their common path stays short. */
+#if defined(__GNUC__) || defined(__clang__)
+#define CR_NOINLINE __attribute__((noinline))
+#else
+#define CR_NOINLINE
+#endif
+
 /* Status codes: FMI 2.0 and FMI 3.0 number OK and Error alike, so adapters pass them on. */
 #define CR_OK 0
 #define CR_ERROR 3
@@ -38,6 +45,11 @@ enum {
 
 /* Role of each real value reference, filled once at instantiation. */
 enum { ROLE_NONE, ROLE_STATE, ROLE_DERIVATIVE, ROLE_INPUT, ROLE_COMPUTED };
+
+/* What is up to date (cosim_instance.fresh), as bits so that one test tells whether a get
+ * finds all it needs: the model extension set up from the current parameters, the
+ * derivatives and the outputs evaluated from the current values. */
+enum { FRESH_EXTENSION = 1, FRESH_DERIVATIVES = 2, FRESH_OUTPUTS = 4 };
 
 typedef struct cosim_instance cosim_instance;
 
@@ -67,6 +79,14 @@ struct cosim_instance {
     double *du;                /* input derivatives (order 1), per input */
     double *u0;                /* inputs as set, held during a step */
     int *role, *role_index;    /* per real value reference */
+    /* Per real value reference, for the common case of a set: an input settable in every
+     * state a set is, accepted at once if within [lo, hi], its range clamped to finite values
+     * (so one test also refuses NaN and infinities); empty (lo > hi) for all other reals. */
+    struct { double lo, hi; } *input_range;
+    int *input_of;             /* per real value reference: its index among the inputs, -1 if none */
+    int *get_needs;            /* per real value reference: what a get of it needs up to date (FRESH_ bits) */
+    int rk4_nsub;              /* RK4 substeps of a step of rk4_h with h_sub: the last step's, reused */
+    double rk4_h, rk4_h_sub;
 
     double *work;              /* integrator workspace */
     double *next;              /* discrete states after the current step */
@@ -75,7 +95,7 @@ struct cosim_instance {
     double h_sub;              /* RK4 substep bound actually used [s] */
     double h_adaptive;         /* last accepted Dormand-Prince step [s] */
 
-    int derivatives_valid, outputs_valid, extension_ready;
+    int fresh;                 /* FRESH_ bits */
     /* The model extension as last set up (extension_alive) and the parameters it was set up
      * from: setting it up again with the same ones is skipped, so a reset between sweep
      * points does not rebuild a road's grid. */
@@ -92,8 +112,14 @@ struct cosim_instance {
 int cr_fail(cosim_instance *m, const char *fmt, ...);
 int cr_fail_hard(cosim_instance *m, const char *fmt, ...); /* and the instance enters ST_ERROR */
 void cr_debug(cosim_instance *m, const char *fmt, ...);
-/* The instance exists, is of need_type (-1: any) and in one of states; else a message. */
-int cr_allowed(cosim_instance *m, const char *fn, int states, int need_type);
+/* The instance exists, is of need_type (-1: any) and in one of states; else a message.
+ * Inline, as every FMI call starts here and is nearly always allowed: cr_refuse, out of
+ * line, tests again in the order that picks the message. */
+int cr_refuse(cosim_instance *m, const char *fn, int states, int need_type);
+static inline int cr_allowed(cosim_instance *m, const char *fn, int states, int need_type) {
+    if (m && (m->state & states) && (need_type < 0 || m->type == need_type)) return 1;
+    return cr_refuse(m, fn, states, need_type);
+}
 
 /* ----------------------------------------------------------- lifecycle */
 /* token_word names the token in messages ("GUID", "instantiation token"). */
@@ -112,6 +138,9 @@ int cr_prepare_real(cosim_instance *m, unsigned vr); /* what real ``vr`` needs u
 int cr_prepare_outputs(cosim_instance *m); /* outputs up to date */
 void cr_invalidate(cosim_instance *m);
 int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, double x);
+/* Several at once, as the one-value calls would take them in turn (see cosim_runtime.c). */
+int cr_set_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const double x[]);
+int cr_get_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, double value[]);
 int cr_set_int(cosim_instance *m, const char *fn, unsigned vr, int x);
 int cr_set_bool(cosim_instance *m, const char *fn, unsigned vr, int x);
 int cr_set_string(cosim_instance *m, const char *fn, unsigned vr, const char *s);
@@ -134,6 +163,8 @@ int cr_adjoint(cosim_instance *m, const char *fn, const unsigned unknown[], size
 
 /* ------------------------------------------------------ Co-Simulation */
 int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int order, double value);
+int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
+                             const double value[]);
 int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
                           double value[]);
 int cr_do_step(cosim_instance *m, const char *fn, double t0, double h);

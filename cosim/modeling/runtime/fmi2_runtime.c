@@ -115,17 +115,8 @@ fmi2Status fmi2Reset(fmi2Component c) {
 /* --------------------------------------------------------- get and set */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    size_t k;
     GUARD("fmi2GetReal", ST_READABLE, -1);
-    for (k = 0; k < nvr; k++) {
-        if (cr_check_vr(m, "fmi2GetReal", vr[k], INFO.n_real) != CR_OK) return fmi2Error;
-        if (cr_prepare_real(m, vr[k]) != CR_OK) return fmi2Error;
-        value[k] = m->v.r[vr[k]];
-        if (!isfinite(value[k]))
-            return (fmi2Status)cr_fail(m, "fmi2GetReal: '%s' is %s at t = %.17g s", INFO.reals[vr[k]].name,
-                                       isnan(value[k]) ? "NaN" : "infinite", m->v.time);
-    }
-    return fmi2OK;
+    return (fmi2Status)cr_get_reals(m, "fmi2GetReal", vr, nvr, value);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
@@ -163,11 +154,8 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 #define SETTABLE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_EVENT | ST_CONTINUOUS)
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    size_t k;
     GUARD("fmi2SetReal", SETTABLE, -1);
-    for (k = 0; k < nvr; k++)
-        if (cr_set_real(m, "fmi2SetReal", vr[k], value[k]) != CR_OK) return fmi2Error;
-    return fmi2OK;
+    return (fmi2Status)cr_set_reals(m, "fmi2SetReal", vr, nvr, value);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
@@ -308,12 +296,8 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    size_t k;
     GUARD("fmi2SetRealInputDerivatives", ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE, CS);
-    for (k = 0; k < nvr; k++)
-        if (cr_set_input_derivative(m, "fmi2SetRealInputDerivatives", vr[k], order[k], value[k]) != CR_OK)
-            return fmi2Error;
-    return fmi2OK;
+    return (fmi2Status)cr_set_input_derivatives(m, "fmi2SetRealInputDerivatives", vr, nvr, order, value);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
