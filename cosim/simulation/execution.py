@@ -18,6 +18,7 @@ class Slave:
 
     def __init__(self, name, path, md, parameters, step_multiple=1, tolerance=None, start_time=0.0):
         self.name, self.md, self.step_multiple = name, md, step_multiple
+        self.path = str(path)
         self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
                             for u in md.outputs}
         # an output without declared dependencies may depend on every input (FMI): a master
@@ -138,8 +139,6 @@ class Execution:
     resolved: ResolvedSystem
     slaves: dict[str, Slave] = field(default_factory=dict)
     links: list[Link] = field(default_factory=list)
-    # the compiled loop's programs by plan (fastloop): a reset execution has the same links
-    programs: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def create(cls, resolved: ResolvedSystem, tolerance=None) -> "Execution":

@@ -157,6 +157,23 @@ def _flatten(compiled: Compiled):
     return table, vrs, slots, bounds
 
 
+# Compiled programs by the structure they were compiled for: a process that runs one system
+# again (a sweep point after point, a study, a benchmark) compiles it once.
+PROGRAMS_KEPT = 32
+_programs: dict = {}
+
+
+def _structure(ex, plan: LoopPlan, probed) -> tuple:
+    """What a program depends on besides the inputs' ranges: the slaves' FMUs, how they step and
+    what their outputs depend on, the links in exchange order, the plan, which slaves are recorded."""
+    slaves = tuple((s.name, s.path, s.md.guid, s.step_multiple, s.can_interpolate, s.output_derivatives,
+                    tuple(sorted((out, tuple(sorted(ins))) for out, ins in s.may_depend.items())))
+                   for s in ex.slaves.values())
+    links = tuple((l.src.name, l.src_vr, l.dst.name, l.dst_vr, l.factor, l.offset, l.src_name, l.dst_name)
+                  for l in ex.order)
+    return slaves, links, plan.h, plan.extrapolate, plan.simultaneous, tuple(plan.order or ()), tuple(probed)
+
+
 def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progress=None):
     """Run ``plan`` on the execution in C, filling ``data`` (rows x probes, column major) in place;
     None if the compiled loop does not take it (the Python loop runs it then)."""
@@ -164,15 +181,17 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     index = {s.name: i for i, s in enumerate(slaves)}
     links = ex.order
     probed = sorted({index[pr.component] for pr in probes})
-    key = (plan.h, plan.extrapolate, plan.simultaneous, tuple(plan.order or ()), tuple(probed))
-    if key not in ex.programs:  # a sweep runs the same plan on the same execution point after point
-        ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
-        bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
+    ranges = {name: _input_ranges(s) for name, s in ex.slaves.items()}
+    bounds = [ranges[l.dst.name].get(l.dst_name, (-math.inf, math.inf)) for l in links]
+    key = (_structure(ex, plan, probed), tuple(bounds))
+    if key not in _programs:
         compiled = compile_plan(links, slaves, plan, probed, bounds)
-        ex.programs[key] = (compiled, _flatten(compiled)) if compiled is not None else None
-    if ex.programs[key] is None:
+        if len(_programs) >= PROGRAMS_KEPT:
+            del _programs[next(iter(_programs))]
+        _programs[key] = (compiled, _flatten(compiled)) if compiled is not None else None
+    if _programs[key] is None:
         return None
-    compiled, (table, vrs, slots, parts) = ex.programs[key]
+    compiled, (table, vrs, slots, parts) = _programs[key]
     lib = _library()
     keep = []  # ctypes arrays must outlive the call
     p = Plan()

@@ -85,7 +85,7 @@ class _Compiler:
         self.cache: dict = {}   # (slave, vr) -> symbol of the raw value
         self.rcache: dict = {}  # (slave, vr) -> symbol of the raw output derivative
         self.cse: dict = {}
-        self.ever_waiting: set = set()  # slots a value waiting to be set has been in
+        self.waiting_in: dict = {}  # slot -> how many waiting values are in it
         self.last = [ZERO] * len(links)
         self.rate = [ZERO] * len(links)
         self.ops: list = []
@@ -118,7 +118,7 @@ class _Compiler:
                 kept = self._slot((name, values.index(current)))
                 self._rename(current, self._overwrite(kept))
                 self._emit(Op(COPY, out=kept, ins=(slot,)))
-        if slot in self.ever_waiting:
+        if self.waiting_in.get(slot):
             for waits, rates in ((self.waiting, False), (self.waiting_rates, True)):
                 for d, entries in waits.items():
                     if entries and any(sym[0] == slot for sym, _ in entries.values()):
@@ -137,7 +137,8 @@ class _Compiler:
             for vr, (v, name) in waits.items():
                 if v == old:
                     waits[vr] = (new, name)
-                    self.ever_waiting.add(new[0])
+                    self._count(old, -1)
+                    self._count(new, 1)
         for key, (v, checked) in self.cse.items():
             if v == old:
                 self.cse[key] = (new, checked)
@@ -170,6 +171,8 @@ class _Compiler:
             return
         entries = list(waits.items())
         waits.clear()
+        for _, (sym, _) in entries:
+            self._count(sym, -1)
         at = self._emit(Op(SET_RATES if rates else SET, d, [vr for vr, _ in entries],
                            [sym[0] for _, (sym, _) in entries]))
         held = self.held_rate if rates else self.held
@@ -266,11 +269,15 @@ class _Compiler:
         d, vr = self.index[link.dst.name], link.dst_vr
         waits = (self.waiting_rates if rates else self.waiting)[d]
         held = (self.held_rate if rates else self.held).get((d, vr))
-        if held == sym:
-            waits.pop(vr, None)
-        else:
+        before = waits.pop(vr, None)
+        if before is not None:
+            self._count(before[0], -1)
+        if held != sym:
             waits[vr] = (sym, link.dst_name)
-            self.ever_waiting.add(sym[0])
+            self._count(sym, 1)
+
+    def _count(self, sym, n):
+        self.waiting_in[sym[0]] = self.waiting_in.get(sym[0], 0) + n
 
     def _write_rate(self, k, sym):
         if self.links[k].dst.can_interpolate:
@@ -305,7 +312,7 @@ class _Compiler:
         of the Python loop.  Rates are left out: nothing steps after the last exchange, and a rate
         the next step would have replaced (Gauss-Seidel interpolating) then needs no get at all."""
         kept = ("ops", "held", "held_rate", "waiting", "waiting_rates", "cache", "rcache", "stepped_at",
-                "values_changed_at", "set_at", "rate_set_at")
+                "values_changed_at", "set_at", "rate_set_at", "waiting_in")
         saved = {name: getattr(self, name) for name in kept}
         for name in kept[1:]:
             value = saved[name]
@@ -399,22 +406,18 @@ def compile_plan(links, slaves, plan, probed, input_ranges) -> Compiled | None:
 
     A rate the exchange reads that Gauss-Seidel replaces before anything sees it is left out
     with its get; its get may still have set the rates waiting for its slave, so the program is
-    compiled again without those reads, as long as that leaves out more."""
+    compiled once more without those reads."""
     period = 1
     for s in slaves:
         period = period * s.step_multiple // math.gcd(period, s.step_multiple)
     if period > MAX_PERIOD:
         return None
-    best, unseen = None, frozenset()
-    for _ in range(4):
-        compiled, unread = _compile(links, slaves, plan, probed, input_ranges, period, unseen)
-        if compiled is None:
-            break  # a read left out was needed after all: keep the last program that worked
-        best = compiled
-        if unread <= unseen:
-            break
-        unseen = unseen | unread
-    return best
+    compiled, unread = _compile(links, slaves, plan, probed, input_ranges, period, frozenset())
+    if unread:
+        again, _ = _compile(links, slaves, plan, probed, input_ranges, period, frozenset(unread))
+        # None: a read left out was needed after all (its get had set what a later one saw)
+        compiled = again or compiled
+    return compiled
 
 
 def _compile(links, slaves, plan, probed, input_ranges, period, unseen):
