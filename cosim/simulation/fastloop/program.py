@@ -206,14 +206,8 @@ class _Compiler:
         deps = self._depends(s, name)
         if any(n in deps for _, n in self.waiting[s].values()):
             self._flush(s)
-        hit = self.cache.get((s, vr))
-        if hit is not None and self._fresh(hit[0]):
-            return hit[0]
         since = max([self.stepped_at.get(s, -1)] + [self.set_at.get((s, n), -1) for n in deps])
-        sym = self._overwrite(self._slot(("get", s, vr)))
-        self._join(GET, s, vr, sym[0], since)
-        self.cache[s, vr] = (sym, name)
-        return sym
+        return self._fetch(GET, self.cache, s, vr, name, since)
 
     def _get_rate(self, s, vr, name):
         """An output derivative: it depends on every input value (through the state derivatives)
@@ -223,13 +217,18 @@ class _Compiler:
             self._flush(s)
         if any(n in deps for _, n in self.waiting_rates[s].values()):
             self._flush(s, rates=True)
-        hit = self.rcache.get((s, vr))
+        since = max([self.values_changed_at.get(s, -1)] + [self.rate_set_at.get((s, n), -1) for n in deps])
+        return self._fetch(GET_RATES, self.rcache, s, vr, name, since)
+
+    def _fetch(self, kind, cache, s, vr, name, since):
+        """What a get of kind returns: the value read before if nothing changed it since, else
+        a new one, read in the first call of that kind on s after op ``since``."""
+        hit = cache.get((s, vr))
         if hit is not None and self._fresh(hit[0]):
             return hit[0]
-        since = max([self.values_changed_at.get(s, -1)] + [self.rate_set_at.get((s, n), -1) for n in deps])
-        sym = self._overwrite(self._slot(("rate", s, vr)))
-        self._join(GET_RATES, s, vr, sym[0], since)
-        self.rcache[s, vr] = (sym, name)
+        sym = self._overwrite(self._slot((kind, s, vr)))
+        self._join(kind, s, vr, sym[0], since)
+        cache[s, vr] = (sym, name)
         return sym
 
     def _join(self, kind, s, vr, slot, since):
