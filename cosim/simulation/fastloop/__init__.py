@@ -71,7 +71,7 @@ class Op(Structure):
 
 class Plan(Structure):
     _fields_ = [
-        ("n_slaves", c_int), ("comp", POINTER(c_void_p)),
+        ("comp", POINTER(c_void_p)),
         ("do_step", POINTER(c_void_p)), ("get_real", POINTER(c_void_p)), ("set_real", POINTER(c_void_p)),
         ("set_rid", POINTER(c_void_p)), ("get_rod", POINTER(c_void_p)), ("names", POINTER(c_char_p)),
         ("ops", POINTER(Op)), ("vrs", POINTER(c_uint)), ("slots", POINTER(c_int)), ("v", POINTER(c_double)),
@@ -201,7 +201,6 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         keep.append(a)
         return a
 
-    p.n_slaves = len(slaves)
     p.comp = arr(c_void_p, [s.fmu.component for s in slaves])
     p.do_step = arr(c_void_p, [_fn(s, "fmi2DoStep") for s in slaves])
     p.get_real = arr(c_void_p, [_fn(s, "fmi2GetReal") for s in slaves])

@@ -6,7 +6,6 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdio.h>
-#include <string.h>
 
 typedef int (*do_step_t)(void *, double, double, int);
 typedef int (*get_real_t)(void *, const unsigned *, size_t, double *);
@@ -29,7 +28,6 @@ typedef struct {
 } op;
 
 typedef struct {
-    int n_slaves;
     void **comp;
     do_step_t *do_step;
     get_real_t *get_real;
