@@ -25,6 +25,7 @@ Compiling stops when the state after a step is that of one period earlier."""
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -82,13 +83,17 @@ class _Compiler:
         self.held_rate: dict = {}
         self.waiting = {i: {} for i in range(len(slaves))}        # slave -> vr -> (symbol, input name)
         self.waiting_rates = {i: {} for i in range(len(slaves))}
-        self.cache: dict = {}   # (slave, vr) -> symbol of the raw value
-        self.rcache: dict = {}  # (slave, vr) -> symbol of the raw output derivative
+        self.cache = {i: {} for i in range(len(slaves))}   # slave -> vr -> (raw value, output name)
+        self.rcache = {i: {} for i in range(len(slaves))}  # slave -> vr -> (raw output derivative, name)
+        # symbol -> where it was stored (last, rate, held, held_rate, waiting, cse), for renaming;
+        # a place may hold another symbol since: it is looked at again before use
+        self.refs: dict = {}
         self.cse: dict = {}
         self.waiting_in: dict = {}  # slot -> how many waiting values are in it
         self.last = [ZERO] * len(links)
         self.rate = [ZERO] * len(links)
         self.ops: list = []
+        self.calls: dict = {}  # (kind, slave) -> indices in ops of its get calls
         # per slave: where (in ops) it last changed, for gets to share a call
         self.stepped_at: dict = {}
         self.values_changed_at: dict = {}  # a step or a set of values
@@ -113,11 +118,12 @@ class _Compiler:
         the link's own first (every use of the symbol follows it); what waits to be set with
         anything else in it is set first."""
         current = (slot, self.gen[slot])
-        for name, values in (("last", self.last), ("rate", self.rate)):
-            if current in values:
-                kept = self._slot((name, values.index(current)))
+        for place in list(self.refs.get(current, ())):
+            if place[0] in ("last", "rate") and self._at(place) == current:
+                kept = self._slot(place)
                 self._rename(current, self._overwrite(kept))
                 self._emit(Op(COPY, out=kept, ins=(slot,)))
+                break
         if self.waiting_in.get(slot):
             for waits, rates in ((self.waiting, False), (self.waiting_rates, True)):
                 for d, entries in waits.items():
@@ -126,22 +132,40 @@ class _Compiler:
         self.gen[slot] += 1
         return (slot, self.gen[slot])
 
+    def _at(self, place):
+        """The symbol now in ``place`` (see refs)."""
+        kind = place[0]
+        if kind == "last":
+            return self.last[place[1]]
+        if kind == "rate":
+            return self.rate[place[1]]
+        if kind in ("held", "held_rate"):
+            return getattr(self, kind).get(place[1])
+        if kind == "cse":
+            hit = self.cse.get(place[1])
+            return hit[0] if hit else None
+        entry = (self.waiting_rates if place[1] else self.waiting)[place[2]].get(place[3])
+        return entry[0] if entry else None
+
+    def _ref(self, sym, place):
+        if sym != ZERO:
+            self.refs.setdefault(sym, []).append(place)
+
     def _rename(self, old, new):
-        for values in (self.last, self.rate):
-            values[:] = [new if v == old else v for v in values]
-        for held in (self.held, self.held_rate):
-            for key, v in held.items():
-                if v == old:
-                    held[key] = new
-        for waits in (*self.waiting.values(), *self.waiting_rates.values()):
-            for vr, (v, name) in waits.items():
-                if v == old:
-                    waits[vr] = (new, name)
-                    self._count(old, -1)
-                    self._count(new, 1)
-        for key, (v, checked) in self.cse.items():
-            if v == old:
-                self.cse[key] = (new, checked)
+        for place in self.refs.pop(old, ()):
+            if self._at(place) != old:
+                continue
+            kind = place[0]
+            if kind in ("last", "rate", "held", "held_rate"):
+                getattr(self, kind)[place[1]] = new
+            elif kind == "cse":
+                self.cse[place[1]] = (new, self.cse[place[1]][1])
+            else:
+                waits = (self.waiting_rates if place[1] else self.waiting)[place[2]]
+                waits[place[3]] = (new, waits[place[3]][1])
+                self._count(old, -1)
+                self._count(new, 1)
+            self._ref(new, place)
 
     def _emit(self, op):
         self.ops.append(op)
@@ -156,11 +180,13 @@ class _Compiler:
             if check is not None and not hit[1]:
                 self._emit(Op(CHECK, ins=(hit[0][0],), check=check))
                 self.cse[key] = (hit[0], True)
+                self._ref(hit[0], ("cse", key))
             return hit[0]
         slot = self._slot(site)
         sym = self._overwrite(slot)
         self._emit(Op(kind, out=slot, ins=tuple(s[0] for s in ins), x=x, y=y, check=check))
         self.cse[key] = (sym, check is not None)
+        self._ref(sym, ("cse", key))
         return sym
 
     # ---------------------------------------------------------------- FMI calls
@@ -178,6 +204,7 @@ class _Compiler:
         held = self.held_rate if rates else self.held
         for vr, (sym, _) in entries:
             held[d, vr] = sym
+            self._ref(sym, ("held_rate" if rates else "held", (d, vr)))
         self._changed(d, at, {name for _, (_, name) in entries}, step=False, rates=rates)
 
     def _changed(self, d, at, inputs, step, rates=False):
@@ -188,14 +215,14 @@ class _Compiler:
             self.stepped_at[d] = at
         for name in inputs:
             (self.rate_set_at if rates else self.set_at)[d, name] = at
-        for key, (_, out) in [(k, v) for k, v in self.rcache.items() if k[0] == d]:
-            if step or not rates or self._depends(d, out) & inputs:
-                del self.rcache[key]
+        cache = self.rcache[d]
+        for vr in [vr for vr, (_, out) in cache.items() if step or not rates or self._depends(d, out) & inputs]:
+            del cache[vr]
         if rates:
             return
-        for key, (_, out) in [(k, v) for k, v in self.cache.items() if k[0] == d]:
-            if step or self._depends(d, out) & inputs:
-                del self.cache[key]
+        cache = self.cache[d]
+        for vr in [vr for vr, (_, out) in cache.items() if step or self._depends(d, out) & inputs]:
+            del cache[vr]
 
     def _depends(self, s, name):
         """The inputs of slave s that its variable ``name`` may depend on: all of them for a
@@ -223,22 +250,24 @@ class _Compiler:
     def _fetch(self, kind, cache, s, vr, name, since):
         """What a get of kind returns: the value read before if nothing changed it since, else
         a new one, read in the first call of that kind on s after op ``since``."""
-        hit = cache.get((s, vr))
+        hit = cache[s].get(vr)
         if hit is not None and self._fresh(hit[0]):
             return hit[0]
         sym = self._overwrite(self._slot((kind, s, vr)))
         self._join(kind, s, vr, sym[0], since)
-        cache[s, vr] = (sym, name)
+        cache[s][vr] = (sym, name)
         return sym
 
     def _join(self, kind, s, vr, slot, since):
         """The get of vr into slot joins the first get call of its kind on s after ``since``."""
-        for op in self.ops[since + 1:]:
-            if op.kind == kind and op.slave == s:
-                op.vrs.append(vr)
-                op.slots.append(slot)
-                return
-        self._emit(Op(kind, s, [vr], [slot]))
+        calls = self.calls.setdefault((kind, s), [])
+        i = bisect.bisect_right(calls, since)
+        if i < len(calls):
+            op = self.ops[calls[i]]
+            op.vrs.append(vr)
+            op.slots.append(slot)
+            return
+        calls.append(self._emit(Op(kind, s, [vr], [slot])))
 
     # ---------------------------------------------------------------- what the Python loop does
 
@@ -274,6 +303,7 @@ class _Compiler:
         if held != sym:
             waits[vr] = (sym, link.dst_name)
             self._count(sym, 1)
+            self._ref(sym, ("waiting", int(rates), d, vr))
 
     def _count(self, sym, n):
         self.waiting_in[sym[0]] = self.waiting_in.get(sym[0], 0) + n
@@ -282,6 +312,7 @@ class _Compiler:
         if self.links[k].dst.can_interpolate:
             self._write(k, sym, rates=True)
             self.rate[k] = sym
+            self._ref(sym, ("rate", k))
 
     def exchange(self):
         order = range(len(self.links))
@@ -290,11 +321,13 @@ class _Compiler:
             values = [self._read(k, "exchange") for k in order]
             for k in order:
                 self.last[k], self.rate[k] = values[k], ZERO
+                self._ref(values[k], ("last", k))
                 self._write(k, values[k])
         else:
             for k in order:
                 self.last[k] = self.rate[k] = ZERO  # the values of the last exchange are not needed again
                 self.last[k] = self._read(k, "exchange")
+                self._ref(self.last[k], ("last", k))
                 self._write(k, self.last[k])
         if self.plan.extrapolate:
             for k in order:
@@ -392,8 +425,9 @@ class _Compiler:
                 sorted((k, canon(v)) for k, v in self.held_rate.items() if v is not None and self._fresh(v)),
                 sorted((d, vr, canon(sym)) for d, w in self.waiting.items() for vr, (sym, _) in w.items()),
                 sorted((d, vr, canon(sym)) for d, w in self.waiting_rates.items() for vr, (sym, _) in w.items()),
-                sorted((k, canon(v[0])) for k, v in self.cache.items() if self._fresh(v[0])),
-                sorted((k, canon(v[0])) for k, v in self.rcache.items() if self._fresh(v[0])),
+                sorted((d, vr, canon(v[0])) for d, c in self.cache.items() for vr, v in c.items() if self._fresh(v[0])),
+                sorted((d, vr, canon(v[0])) for d, c in self.rcache.items() for vr, v in c.items()
+                       if self._fresh(v[0])),
                 [canon(s) for s in self.last], [canon(s) for s in self.rate],
                 sorted(((k[0], k[1], tuple(canon(i) for i in k[2]), k[3], k[4]), canon(v[0]), v[1])
                        for k, v in self.cse.items() if self._fresh(v[0]) and all(self._fresh(i) for i in k[2])))
@@ -426,7 +460,7 @@ def _compile(links, slaves, plan, probed, input_ranges, period, unseen):
     programs, states = [], []
     for n in range(4 * period + 8):
         c.n = n
-        c.ops, c.stepped_at, c.values_changed_at, c.set_at, c.rate_set_at = [], {}, {}, {}, {}
+        c.ops, c.calls, c.stepped_at, c.values_changed_at, c.set_at, c.rate_set_at = [], {}, {}, {}, {}, {}
         c.exchange()
         c.sample()
         final = c.final()
