@@ -134,14 +134,14 @@ def _input_ranges(slave) -> dict[str, tuple[float, float]]:
 def _flatten(compiled: Compiled):
     """The programs as one array of ops (and the value references and slots of their calls),
     with where each program's parts start."""
-    ops, vrs, slots, bounds = [], [], [], []
+    ops, vrs, slots, parts = [], [], [], []
     for program in (*compiled.prologue, *compiled.period):
         start = len(ops)
         sample = start + next(i for i, o in enumerate(program.ops) if o.kind == SAMPLE)
         ops += program.ops
         end = len(ops)
         ops += program.final
-        bounds.append((start, sample, end, end, len(ops)))
+        parts.append((start, sample, end, end, len(ops)))
     table = (Op * max(1, len(ops)))()
     for i, o in enumerate(ops):
         t = table[i]
@@ -154,7 +154,7 @@ def _flatten(compiled: Compiled):
             t.check_slave, t.check_vr, t.lo, t.hi = o.check
         vrs += o.vrs
         slots += o.slots if o.slots else [0] * len(o.vrs)
-    return table, vrs, slots, bounds
+    return table, vrs, slots, parts
 
 
 # Compiled programs by the structure they were compiled for: a process that runs one system
