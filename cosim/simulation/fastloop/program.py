@@ -17,7 +17,9 @@ which gives the same bits.  What that makes known before the run:
 So every call the program makes is one the Python loop makes too, with the same values, in an
 order that keeps every output read after the inputs it depends on are set.  A value the
 destination would refuse (outside its declared range, a rate not finite) is set at once where
-the Python loop writes it, so a run stops at the same point in both.
+the Python loop writes it, so a run stops at the same point in both.  Left out, as nothing
+could see them: a rate the exchange reads that Gauss-Seidel replaces before any call sees it
+(with its get, so it is not checked either), and the rates still waiting after the last exchange.
 
 Which calls are needed depends only on what happened before, so the programs of the first steps
 differ and then repeat: with step multiples, with the period of their least common multiple.
@@ -54,7 +56,7 @@ class Op:
 @dataclass
 class Program:
     """One base step: ``ops`` up to the SAMPLE op is the exchange at t, after it the steps;
-    ``final`` the sets still waiting at the sample, made when this is the last exchange."""
+    ``final`` sets the values still waiting at the sample, when this is the last exchange."""
 
     ops: list
     final: list
