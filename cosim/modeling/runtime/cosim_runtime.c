@@ -432,15 +432,16 @@ static void load_start_values(cosim_instance *m) {
     invalidate(m);
 }
 
-/* The tables behind the common case of a get or set (see cosim_runtime.h), from the model's
- * declarations and the roles. */
-static void fill_fast_tables(cosim_instance *m) {
+/* What a get of a real needs up to date (FRESH_ bits), by its role: as cr_prepare_real. */
+static const int GET_NEEDS[] = {
+    [ROLE_NONE] = FRESH_EXTENSION, [ROLE_STATE] = FRESH_EXTENSION, [ROLE_INPUT] = FRESH_EXTENSION,
+    [ROLE_DERIVATIVE] = FRESH_EXTENSION | FRESH_DERIVATIVES, [ROLE_COMPUTED] = FRESH_EXTENSION | FRESH_OUTPUTS};
+
+/* The ranges behind the common case of a set (see cosim_runtime.h), from the model's declarations. */
+static void fill_input_ranges(cosim_instance *m) {
     int k;
     for (k = 0; k < INFO.n_real; k++) {
         const cosim_real_var *var = &INFO.reals[k];
-        m->input_of[k] = m->role[k] == ROLE_INPUT ? m->role_index[k] : -1;
-        m->get_needs[k] = FRESH_EXTENSION | (m->role[k] == ROLE_DERIVATIVE ? FRESH_DERIVATIVES : 0) |
-                          (m->role[k] == ROLE_COMPUTED ? FRESH_OUTPUTS : 0);
         if (var->kind == COSIM_INPUT) {
             m->input_range[k].lo = var->min > -DBL_MAX ? var->min : -DBL_MAX;
             m->input_range[k].hi = var->max < DBL_MAX ? var->max : DBL_MAX;
@@ -489,8 +490,6 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->role = (int *)alloc(m, INFO.n_real, sizeof(int));
     m->role_index = (int *)alloc(m, INFO.n_real, sizeof(int));
     m->input_range = alloc(m, INFO.n_real, sizeof *m->input_range);
-    m->input_of = (int *)alloc(m, INFO.n_real, sizeof(int));
-    m->get_needs = (int *)alloc(m, INFO.n_real, sizeof(int));
     n_work = 10 * (INFO.n_states > 0 ? INFO.n_states : 1);
     m->work = (double *)alloc(m, n_work, sizeof(double));
     m->next = (double *)alloc(m, INFO.n_discrete, sizeof(double));
@@ -503,8 +502,7 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->setup_s = (char **)alloc(m, INFO.n_string, sizeof(char *));
     if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du ||
         !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants ||
-        !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s || !m->input_range || !m->input_of ||
-        !m->get_needs) {
+        !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s || !m->input_range) {
         cr_fail(m, "%s: out of memory", fn);
         return NULL;
     }
@@ -524,7 +522,7 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
         m->role[INFO.computed_vr[k]] = ROLE_COMPUTED;
         m->role_index[INFO.computed_vr[k]] = k;
     }
-    fill_fast_tables(m);
+    fill_input_ranges(m);
     m->discrete_base = INFO.n_discrete > 0 ? INFO.discrete_vr[0] : -1;
     for (k = 1; k < INFO.n_discrete; k++)
         if (INFO.discrete_vr[k] != INFO.discrete_vr[0] + k) m->discrete_base = -1;
@@ -555,8 +553,6 @@ void cr_free_instance(cosim_instance *m) {
     release(m, m->role);
     release(m, m->role_index);
     release(m, m->input_range);
-    release(m, m->input_of);
-    release(m, m->get_needs);
     release(m, m->work);
     release(m, m->next);
     release(m, m->v.step_constants);
@@ -646,7 +642,8 @@ int cr_prepare_real(cosim_instance *m, unsigned vr) {
     return CR_OK;
 }
 
-int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, double x) {
+/* Out of line: cr_set_reals calls it only for what its common path does not take. */
+CR_NOINLINE int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, double x) {
     const cosim_real_var *var;
     if (cr_check_vr(m, fn, vr, INFO.n_real) != CR_OK) return CR_ERROR;
     var = &INFO.reals[vr];
@@ -658,11 +655,6 @@ int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, double x) {
     return CR_OK;
 }
 
-/* cr_set_real out of line: the sets' common path stays short without its checks. */
-static CR_NOINLINE int set_real_checked(cosim_instance *m, const char *fn, unsigned vr, double x) {
-    return cr_set_real(m, fn, vr, x);
-}
-
 /* Values set one call at a time, as cr_set_real would one by one, but an input within its
  * range (the common case) is stored at once and the call invalidates once.  A value refused
  * stops the call with the values before it stored, as before. */
@@ -672,7 +664,7 @@ int cr_set_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t 
         unsigned r = vr[k];
         if (r < (unsigned)INFO.n_real && x[k] >= m->input_range[r].lo && x[k] <= m->input_range[r].hi)
             m->v.r[r] = x[k];
-        else if (set_real_checked(m, fn, r, x[k]) != CR_OK) {
+        else if (cr_set_real(m, fn, r, x[k]) != CR_OK) {
             if (k > 0) invalidate(m);
             return CR_ERROR;
         }
@@ -683,19 +675,19 @@ int cr_set_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t 
 
 /* Reals read in one call, each brought up to date first as cr_prepare_real does, only as far
  * as it needs (a master reads outputs after every input it sets).  One test per value (its
- * get_needs against what is fresh) tells whether that has anything to do: during a get
+ * GET_NEEDS against what is fresh) tells whether that has anything to do: during a get
  * nothing becomes stale.  The first unknown or non-finite value stops the call, the values
  * before it written. */
 int cr_get_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, double value[]) {
     size_t k;
     int stale = ~m->fresh;
-    const int *needs = m->get_needs;
+    const int *role = m->role;
     const double *reals = m->v.r; /* in locals: the compiler cannot tell that value[] is not them */
     for (k = 0; k < n; k++) {
         unsigned r = vr[k];
         double x;
         if (r >= (unsigned)INFO.n_real) return cr_fail(m, "%s: unknown value reference %u", fn, r);
-        if (needs[r] & stale) {
+        if (GET_NEEDS[role[r]] & stale) {
             if (cr_prepare_real(m, r) != CR_OK) return CR_ERROR;
             stale = ~m->fresh;
             reals = m->v.r;
@@ -1061,7 +1053,8 @@ int cr_adjoint(cosim_instance *m, const char *fn, const unsigned unknown[], size
 
 /* --------------------------------------------------------- Co-Simulation */
 
-int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int order, double value) {
+/* Out of line: cr_set_input_derivatives calls it only for what its common path does not take. */
+CR_NOINLINE int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int order, double value) {
     if (cr_check_vr(m, fn, vr, INFO.n_real) != CR_OK) return CR_ERROR;
     if (m->role[vr] != ROLE_INPUT) return cr_fail(m, "%s: '%s' is not an input", fn, INFO.reals[vr].name);
     if (order != 1)
@@ -1073,11 +1066,6 @@ int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int 
     return CR_OK;
 }
 
-static CR_NOINLINE int set_input_derivative_checked(cosim_instance *m, const char *fn, unsigned vr, int order,
-                                                    double value) {
-    return cr_set_input_derivative(m, fn, vr, order, value);
-}
-
 /* Rates set in one call, as cr_set_input_derivative would one by one; an input's finite
  * rate of order 1 (the common case) is stored at once.  The first refused stops the call. */
 int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
@@ -1085,11 +1073,11 @@ int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned v
     size_t k;
     for (k = 0; k < n; k++) {
         unsigned r = vr[k];
-        int i = r < (unsigned)INFO.n_real ? m->input_of[r] : -1;
-        if (i >= 0 && order[k] == 1 && fabs(value[k]) <= DBL_MAX) {
+        if (r < (unsigned)INFO.n_real && m->role[r] == ROLE_INPUT && order[k] == 1 && fabs(value[k]) <= DBL_MAX) {
+            int i = m->role_index[r];
             if (m->du[i] != value[k]) m->rod_valid = 0; /* as cr_set_input_derivative */
             m->du[i] = value[k];
-        } else if (set_input_derivative_checked(m, fn, r, order[k], value[k]) != CR_OK)
+        } else if (cr_set_input_derivative(m, fn, r, order[k], value[k]) != CR_OK)
             return CR_ERROR;
     }
     return CR_OK;

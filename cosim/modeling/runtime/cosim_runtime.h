@@ -83,8 +83,6 @@ struct cosim_instance {
      * state a set is, accepted at once if within [lo, hi], its range clamped to finite values
      * (so one test also refuses NaN and infinities); empty (lo > hi) for all other reals. */
     struct { double lo, hi; } *input_range;
-    int *input_of;             /* per real value reference: its index among the inputs, -1 if none */
-    int *get_needs;            /* per real value reference: what a get of it needs up to date (FRESH_ bits) */
     int rk4_nsub;              /* RK4 substeps of a step of rk4_h with h_sub: the last step's, reused */
     double rk4_h, rk4_h_sub;
 
