@@ -91,7 +91,6 @@ class _Compiler:
         # a place may hold another symbol since: it is looked at again before use
         self.refs: dict = {}
         self.cse: dict = {}
-        self.waiting_in: dict = {}  # slot -> how many waiting values are in it
         self.last = [ZERO] * len(links)
         self.rate = [ZERO] * len(links)
         self.ops: list = []
@@ -120,17 +119,17 @@ class _Compiler:
         the link's own first (every use of the symbol follows it); what waits to be set with
         anything else in it is set first."""
         current = (slot, self.gen[slot])
-        for place in list(self.refs.get(current, ())):
-            if place[0] in ("last", "rate") and self._at(place) == current:
-                kept = self._slot(place)
-                self._rename(current, self._overwrite(kept))
-                self._emit(Op(COPY, out=kept, ins=(slot,)))
-                break
-        if self.waiting_in.get(slot):
-            for waits, rates in ((self.waiting, False), (self.waiting_rates, True)):
-                for d, entries in waits.items():
-                    if entries and any(sym[0] == slot for sym, _ in entries.values()):
-                        self._flush(d, rates)
+        # a waiting value is set before its slot is written again, so only current symbols wait
+        holders = [place for place in self.refs.get(current, ()) if self._at(place) == current]
+        keeper = next((place for place in holders if place[0] in ("last", "rate")), None)
+        if keeper is not None:
+            kept = self._slot(keeper)
+            self._rename(current, self._overwrite(kept))
+            self._emit(Op(COPY, out=kept, ins=(slot,)))
+        else:
+            for place in holders:
+                if place[0] == "waiting":
+                    self._flush(place[2], rates=bool(place[1]))
         self.gen[slot] += 1
         return (slot, self.gen[slot])
 
@@ -165,15 +164,13 @@ class _Compiler:
             else:
                 waits = (self.waiting_rates if place[1] else self.waiting)[place[2]]
                 waits[place[3]] = (new, waits[place[3]][1])
-                self._count(old, -1)
-                self._count(new, 1)
             self._ref(new, place)
 
     def _emit(self, op):
         self.ops.append(op)
         return len(self.ops) - 1
 
-    def _arith(self, kind, site, ins, x=0.0, y=0.0, check=None):
+    def _arith(self, kind, site, ins, x=0.0, y=0.0, check=None, read=None):
         """The symbol of an arithmetic op on ``ins``: the one computed before if still in its slot
         (checked now if it was not and this value is written to an input)."""
         key = (kind, site[1:], ins, x, y)
@@ -186,7 +183,7 @@ class _Compiler:
             return hit[0]
         slot = self._slot(site)
         sym = self._overwrite(slot)
-        self._emit(Op(kind, out=slot, ins=tuple(s[0] for s in ins), x=x, y=y, check=check))
+        self._emit(Op(kind, out=slot, ins=tuple(s[0] for s in ins), x=x, y=y, check=check, read=read))
         self.cse[key] = (sym, check is not None)
         self._ref(sym, ("cse", key))
         return sym
@@ -199,8 +196,6 @@ class _Compiler:
             return
         entries = list(waits.items())
         waits.clear()
-        for _, (sym, _) in entries:
-            self._count(sym, -1)
         at = self._emit(Op(SET_RATES if rates else SET, d, [vr for vr, _ in entries],
                            [sym[0] for _, (sym, _) in entries]))
         held = self.held_rate if rates else self.held
@@ -288,27 +283,18 @@ class _Compiler:
         if (self.n, k) in self.unseen:
             return (self._slot(("unseen",)), 0)
         raw = self._get_rate(self.index[link.src.name], link.src_vr, link.src_name)
-        sym = self._arith(TIMES, ("times", k), (raw,), link.factor,
-                          check=(self.index[link.dst.name], link.dst_vr, -FINITE, FINITE))
-        if self.ops and self.ops[-1].kind == TIMES and self.ops[-1].out == sym[0]:
-            self.ops[-1].read = (self.n, k)
-        return sym
+        return self._arith(TIMES, ("times", k), (raw,), link.factor,
+                           check=(self.index[link.dst.name], link.dst_vr, -FINITE, FINITE), read=(self.n, k))
 
     def _write(self, k, sym, rates=False):
         link = self.links[k]
         d, vr = self.index[link.dst.name], link.dst_vr
         waits = (self.waiting_rates if rates else self.waiting)[d]
         held = (self.held_rate if rates else self.held).get((d, vr))
-        before = waits.pop(vr, None)
-        if before is not None:
-            self._count(before[0], -1)
+        waits.pop(vr, None)
         if held != sym:
             waits[vr] = (sym, link.dst_name)
-            self._count(sym, 1)
             self._ref(sym, ("waiting", int(rates), d, vr))
-
-    def _count(self, sym, n):
-        self.waiting_in[sym[0]] = self.waiting_in.get(sym[0], 0) + n
 
     def _write_rate(self, k, sym):
         if self.links[k].dst.can_interpolate:
@@ -346,7 +332,7 @@ class _Compiler:
         of the Python loop.  Rates are left out: nothing steps after the last exchange, and a rate
         the next step would have replaced (Gauss-Seidel interpolating) then needs no get at all."""
         kept = ("ops", "held", "held_rate", "waiting", "waiting_rates", "cache", "rcache", "stepped_at",
-                "values_changed_at", "set_at", "rate_set_at", "waiting_in")
+                "values_changed_at", "set_at", "rate_set_at")
         saved = {name: getattr(self, name) for name in kept}
         for name in kept[1:]:
             value = saved[name]
