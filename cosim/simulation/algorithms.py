@@ -267,7 +267,7 @@ def _cycles(feeds: dict[str, list[str]]) -> dict[str, int]:
 
     scipy.sparse.csgraph has this, but importing it adds some 0.13 s to the start of every
     `cosim run`, for a graph of a few dozen slaves."""
-    index, low, stack, on_stack, group = {}, {}, [], set(), {}
+    index, low, stack, on_stack, group, groups = {}, {}, [], set(), {}, [0]
 
     def connect(v):
         index[v] = low[v] = len(index)
@@ -280,7 +280,8 @@ def _cycles(feeds: dict[str, list[str]]) -> dict[str, int]:
             elif w in on_stack:
                 low[v] = min(low[v], index[w])
         if low[v] == index[v]:
-            g = len(set(group.values()))
+            g = groups[0]
+            groups[0] += 1
             while True:
                 w = stack.pop()
                 on_stack.discard(w)

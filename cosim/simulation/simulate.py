@@ -86,13 +86,13 @@ def simulate(system: str | Path | System | ResolvedSystem, *, algorithm: algorit
             done[0] = row + 1
 
         plan = algorithm.loop_plan(ex) if fast and not drives else None
-        compiled = None
+        compiled_rows = None  # None: the compiled loop did not take the plan
         if plan is not None:
             from .fastloop import run_fixed_step
 
-            compiled = run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
-        if compiled is not None:
-            done[0] = compiled
+            compiled_rows = run_fixed_step(ex, plan, n_steps, every, t0, probes, data, progress)
+        if compiled_rows is not None:
+            done[0] = compiled_rows
         elif algorithm.variable_step:
             if drives:
                 raise CosimError("inputs driven from Python need a fixed-step algorithm")
