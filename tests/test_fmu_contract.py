@@ -164,6 +164,25 @@ def test_fmu_state_round_trip_and_serialization_reproduce_the_run(core_fmus):
     inst.free()
 
 
+@pytest.mark.parametrize("method", [1, 2])  # RK4, Dormand-Prince
+def test_reading_output_derivatives_before_a_step_leaves_the_step_bit_for_bit_unchanged(core_fmus, method):
+    # an extrapolating master reads output derivatives before each step; the step takes the state
+    # derivatives that evaluated as its first stage, so it must be the step of a master that did not
+    h, runs = 1e-3, []
+    for read_rates in (False, True):
+        inst = Instance(core_fmus["QuarterCar"], "CS", start_values={"solver.method": method}).start()
+        vr_force, outputs = inst.vr["tire.F"], [inst.vr["hub.z"], inst.vr["mount.F"]]
+        for k in range(300):
+            inst.set("tire.F", 4314.926 + 1000 * np.sin(2 * np.pi * 5 * k * h))
+            inst.fmu.setRealInputDerivatives([vr_force], [1], [2 * np.pi * 5 * 1000 * np.cos(2 * np.pi * 5 * k * h)])
+            if read_rates:
+                inst.fmu.getRealOutputDerivatives(outputs, [1, 1])
+            inst.fmu.doStep(k * h, h)
+        runs.append((inst.get("hub.z"), inst.get("hub.v"), inst.get("mount.F")))
+        inst.free()
+    assert runs[0] == runs[1] and runs[0][0] != 0.0
+
+
 def test_dormand_prince_and_rk4_agree(core_fmus):
     results = []
     for method in (1, 2):

@@ -188,6 +188,15 @@ class CodeWriter:
         lines.append("    (void)h_step;")
         return signature + " {\n" + "\n".join(lines) + "\n}\n"
 
+    def _derivatives_use_time(self) -> bool:
+        """Whether the state derivatives may depend on time: t in them, or a C function (it is
+        handed the values, time included)."""
+        for d in self.lay.derivatives:
+            if self.lay.model.time in d.expr.free_symbols or any(
+                    f.func.__name__ in self.lay.model.c_functions for f in d.expr.atoms(sp.Function)):
+                return True
+        return False
+
     def _function(self, signature, targets) -> str:
         return signature + " {\n" + "\n".join(self._body(targets)) + "\n}\n"
 
@@ -304,7 +313,8 @@ class CodeWriter:
             f"    {len(lay.computed)}, computed_vr,\n"
             f"    {len(lay.discrete_states)}, discrete_vr,\n"
             f"    {len(lay.event_indicators)}, {self.n_step_constants},\n"
-            f"    {lay.solver_method.vr}, {lay.solver_max_step.vr}, {_c_double(lay.jacobian_norm_nominal)}\n"
+            f"    {lay.solver_method.vr}, {lay.solver_max_step.vr}, {_c_double(lay.jacobian_norm_nominal)},\n"
+            f"    {int(self._derivatives_use_time())}\n"
             "};\n"
         )
         return "\n".join(out)

@@ -74,6 +74,7 @@ typedef struct {
     int vr_solver_method;       /* Integer: 1 = RK4 fixed substeps, 2 = Dormand-Prince */
     int vr_solver_max_step;     /* Real: largest RK4 substep [s] */
     double jacobian_norm_nominal; /* inf-norm of d(der)/d(state) at nominal values */
+    int derivatives_use_time;   /* 0: cosim_derivatives reads no time (nor calls a C function) */
 } cosim_model_info;
 
 typedef struct {

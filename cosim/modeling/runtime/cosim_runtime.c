@@ -277,6 +277,26 @@ static void rhs(cosim_instance *m, double t0, double t, const double *x, double 
     for (k = 0; k < INFO.n_states; k++) dx[k] = m->v.r[INFO.derivative_vr[k]];
 }
 
+/* The first stage of a step, f(x, u) at t0: the state derivatives a get of output derivatives
+ * has just evaluated (an extrapolating master reads them before every step) are that very
+ * computation when the inputs at t0 (u0 + du 0, which is u0 but for a -0.0) and, if the
+ * derivatives read it, the time are bit for bit the values they were evaluated from.  (A
+ * master's t0 = n h and the FMU's time, the last t0 + h, often differ in the last bit.) */
+static void first_stage(cosim_instance *m, double t0, const double *x, double *dx) {
+    int k;
+    if ((m->fresh & FRESH_DERIVATIVES) && (m->v.time == t0 || !INFO.derivatives_use_time)) {
+        for (k = 0; k < INFO.n_inputs; k++) {
+            double u = m->u0[k] + m->du[k] * 0.0;
+            if (memcmp(&u, &m->v.r[INFO.input_vr[k]], sizeof u) != 0) break;
+        }
+        if (k == INFO.n_inputs) {
+            for (k = 0; k < INFO.n_states; k++) dx[k] = m->v.r[INFO.derivative_vr[k]];
+            return;
+        }
+    }
+    rhs(m, t0, t0, x, dx);
+}
+
 /* Substeps of an RK4 step of h, at most h_sub each.  A master keeps h from step to step:
  * the last count is reused while h and h_sub are those it was computed from. */
 static int rk4_substeps(cosim_instance *m, double h) {
@@ -300,7 +320,8 @@ static int step_rk4(cosim_instance *m, double t0, double h) {
     for (j = 0; j < n; j++) x[j] = m->v.r[INFO.state_vr[j]];
     for (k = 0; k < nsub; k++) {
         double t = t0 + k * dt;
-        rhs(m, t0, t, x, k1);
+        if (k == 0) first_stage(m, t0, x, k1);
+        else rhs(m, t0, t, x, k1);
         for (j = 0; j < n; j++) xt[j] = x[j] + 0.5 * dt * k1[j];
         rhs(m, t0, t + 0.5 * dt, xt, k2);
         for (j = 0; j < n; j++) xt[j] = x[j] + 0.5 * dt * k2[j];
@@ -334,7 +355,7 @@ static int step_dopri(cosim_instance *m, double t0, double h) {
     double t_end = t0 + h;
 
     for (j = 0; j < n; j++) x[j] = m->v.r[INFO.state_vr[j]];
-    rhs(m, t0, t0, x, k1);
+    first_stage(m, t0, x, k1);
     while (done < h) {
         double t, err = 0.0, factor;
         int last = 0;

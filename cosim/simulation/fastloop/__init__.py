@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CosimError, ExportError, FMUError, FMUTerminated
-from .program import SAMPLE, Compiled, compile_plan
+from .program import CALLS, GET, GET_RATES, SAMPLE, SET, SET_RATES, Compiled, compile_plan
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -131,10 +131,32 @@ def _input_ranges(slave) -> dict[str, tuple[float, float]]:
             if v.causality == "input" and v.type in ("Real", "Float64")}
 
 
+# master_loop.c's kinds of a call whose values lie in consecutive slots: it passes the FMU
+# v + out instead of copying them through a buffer
+IN_PLACE = {GET: SAMPLE + 1, GET_RATES: SAMPLE + 2, SET: SAMPLE + 3, SET_RATES: SAMPLE + 4}
+
+
+def _slot_layout(programs, n_slots) -> list[int]:
+    """New numbers for the slots (slot 0, the constant 0.0, keeps its own): the calls of the
+    period first, then the others, each given consecutive numbers for its values when none of
+    them has one yet.  A renumbering only, so the programs compute the same."""
+    new = {0: 0}
+    for program in programs:
+        for o in (*program.ops, *program.final):
+            if o.kind in CALLS and len(o.slots) > 1 and len(set(o.slots)) == len(o.slots) \
+                    and not any(slot in new for slot in o.slots):
+                for slot in o.slots:
+                    new[slot] = len(new)
+    for slot in range(n_slots):
+        new.setdefault(slot, len(new))
+    return [new[slot] for slot in range(n_slots)]
+
+
 def _flatten(compiled: Compiled):
     """The programs as one array of ops (and the value references and slots of their calls),
     with where each program's parts start."""
     ops, vrs, slots, parts = [], [], [], []
+    number = _slot_layout((*compiled.period, *compiled.prologue), compiled.n_slots)
     for program in (*compiled.prologue, *compiled.period):
         start = len(ops)
         sample = start + next(i for i, o in enumerate(program.ops) if o.kind == SAMPLE)
@@ -146,14 +168,17 @@ def _flatten(compiled: Compiled):
     for i, o in enumerate(ops):
         t = table[i]
         t.kind, t.slave, t.n, t.at = o.kind, o.slave, len(o.vrs), len(vrs)
-        ins = (*o.ins, 0, 0, 0)
-        t.out, t.a, t.b, t.c, t.x, t.y = o.out, ins[0], ins[1], ins[2], o.x, o.y
+        ins = (*(number[i] for i in o.ins), 0, 0, 0)
+        t.out, t.a, t.b, t.c, t.x, t.y = number[o.out], ins[0], ins[1], ins[2], o.x, o.y
+        placed = [number[i] for i in o.slots]
+        if o.kind in CALLS and placed and placed == list(range(placed[0], placed[0] + len(placed))):
+            t.kind, t.out = IN_PLACE[o.kind], placed[0]
         if o.check is None:
             t.check_slave, t.lo, t.hi = -1, -math.inf, math.inf
         else:
             t.check_slave, t.check_vr, t.lo, t.hi = o.check
         vrs += o.vrs
-        slots += o.slots if o.slots else [0] * len(o.vrs)
+        slots += placed if placed else [0] * len(o.vrs)
     return table, vrs, slots, parts
 
 

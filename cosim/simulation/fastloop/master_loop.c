@@ -15,8 +15,10 @@ typedef int (*set_rid_t)(void *, const unsigned *, size_t, const int *, const do
 typedef int (*get_rod_t)(void *, const unsigned *, size_t, const int *, double *);
 typedef void (*progress_t)(double);
 
-/* op kinds, as in program.py */
-enum { GET, GET_RATES, SET, SET_RATES, STEP, SCALE, TIMES, SLOPE, END_VALUE, SET_IF_MOVING, COPY, CHECK, SAMPLE };
+/* op kinds, as in program.py; then the calls whose values lie in consecutive slots from
+ * v[out] on (fastloop's _flatten lays the slots out so most do): no copy through buf */
+enum { GET, GET_RATES, SET, SET_RATES, STEP, SCALE, TIMES, SLOPE, END_VALUE, SET_IF_MOVING, COPY, CHECK, SAMPLE,
+       GET_IN_PLACE, GET_RATES_IN_PLACE, SET_IN_PLACE, SET_RATES_IN_PLACE };
 
 typedef struct {
     int kind, slave, n, at;   /* calls: n value references vrs[at..], values in slots slots[at..] */
@@ -101,7 +103,8 @@ static int refused(plan *p, const op *o, double value, double t) {
  * values), one indirect jump per op that the processor predicts op by op. */
 static int run(plan *p, int from, int to, double t) {
     static void *const code[] = {&&get, &&get_rates, &&set, &&set_rates, &&step, &&scale, &&times, &&slope,
-                                 &&end_value, &&set_if_moving, &&copy, &&check, &&done};
+                                 &&end_value, &&set_if_moving, &&copy, &&check, &&done, &&get_in_place,
+                                 &&get_rates_in_place, &&set_in_place, &&set_rates_in_place};
     double *v = p->v, *buf = p->buf;
     const op *o = p->ops + from, *last = p->ops + to;
     int j, st, s;
@@ -134,6 +137,26 @@ set_rates:
     s = o->slave;
     for (j = 0; j < o->n; j++) buf[j] = v[p->slots[o->at + j]];
     if ((st = p->set_rid[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, buf)) > 1)
+        return fail(p, s, CALL_NAMES[SET_RATES], t, st);
+    NEXT;
+get_in_place:
+    s = o->slave;
+    if ((st = p->get_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, v + o->out)) > 1)
+        return fail(p, s, CALL_NAMES[GET], t, st);
+    NEXT;
+get_rates_in_place:
+    s = o->slave;
+    if ((st = p->get_rod[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, v + o->out)) > 1)
+        return fail(p, s, CALL_NAMES[GET_RATES], t, st);
+    NEXT;
+set_in_place:
+    s = o->slave;
+    if ((st = p->set_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, v + o->out)) > 1)
+        return fail(p, s, CALL_NAMES[SET], t, st);
+    NEXT;
+set_rates_in_place:
+    s = o->slave;
+    if ((st = p->set_rid[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, v + o->out)) > 1)
         return fail(p, s, CALL_NAMES[SET_RATES], t, st);
     NEXT;
 step:
