@@ -17,6 +17,7 @@ FMI version (FMI 3.0: instance_fmi3.py); the compiled loop takes its function po
 
 from __future__ import annotations
 
+import threading
 from collections import deque
 from ctypes import c_void_p, cast
 
@@ -37,6 +38,23 @@ from .instance_fmi3 import FMI3Instance
 
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 
+# FMPy's wrappers of loaded libraries whose instance was freed, by (class, folder, model
+# identifier): making one looks up and describes every FMI function (about 4 ms), and a process
+# that runs a system again (a study, a benchmark, a notebook) instantiates the same FMUs again.
+# A changed archive is unpacked into a new folder, so a wrapper found here is of the same binary.
+_idle: dict[tuple, list] = {}
+_idle_lock = threading.Lock()
+
+
+def _wrapper(cls, md, folder, identifier, name):
+    with _idle_lock:
+        kept = _idle.get((cls, folder, identifier))
+        fmu = kept.pop() if kept else None
+    if fmu is None:
+        return cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=identifier, instanceName=name)
+    fmu.instanceName = name
+    return fmu
+
 
 class FMI2Instance(FMUInstance):
     """An FMI 2.0 instance (Co-Simulation, or Model Exchange with ``kind="ME"``) in initialization mode.
@@ -56,8 +74,7 @@ class FMI2Instance(FMUInstance):
             raise FMUError(f"component '{name}': the FMU has no {'Co-Simulation' if kind == 'CS' else 'Model Exchange'} "
                            "interface")
         cls = FMU2Slave if kind == "CS" else FMU2Model
-        self.fmu = cls(guid=md.guid, unzipDirectory=self._unpack(path, unzip_dir),
-                       modelIdentifier=interface.modelIdentifier, instanceName=name)
+        self.fmu = _wrapper(cls, md, self._unpack(path, unzip_dir), interface.modelIdentifier, name)
         self._callbacks = self._recording_callbacks()
         self.state = "instantiated"
         try:
@@ -152,6 +169,16 @@ class FMI2Instance(FMUInstance):
         self._call("setupExperiment", tolerance=tolerance, startTime=0.0)
         self._call("enterInitializationMode")
         self.state = "initialization"
+
+    def _free_fmu(self):
+        """fmi2FreeInstance; the library stays loaded, its wrapper kept for the next instance,
+        unless the folder is this instance's own (removed now)."""
+        if self._own_dir:
+            self.fmu.freeInstance()
+            return
+        self.fmu.fmi2FreeInstance(self.fmu.component)
+        with _idle_lock:
+            _idle.setdefault((type(self.fmu), self.fmu.unzipDirectory, self.fmu.modelIdentifier), []).append(self.fmu)
 
     def function_address(self, name: str) -> int:
         """The address of an FMI function of this instance's library (for the compiled loop)."""

@@ -98,6 +98,9 @@ class FMUInstance:
         self._call("exitInitializationMode")
         self.state = "step" if self.kind == "CS" else "event"
 
+    def _free_fmu(self):
+        self.fmu.freeInstance()
+
     def free(self):
         """Terminate where the standard allows it (not in initialization mode, not after an error), then free."""
         if self.state in ("step", "event", "continuous"):
@@ -105,7 +108,7 @@ class FMUInstance:
                 self.fmu.terminate()
             except FMICallException:
                 pass
-        self.fmu.freeInstance()
+        self._free_fmu()
         self.state = "freed"
         if self._own_dir:
             unpacked.remove(self._own_dir)
