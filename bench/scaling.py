@@ -83,7 +83,9 @@ def main() -> None:
         print("\n| vehicles | FMUs | us/step wall | us/step CPU | us/FMU step CPU | fixed [s] |")
         print("|---|---|---|---|---|---|")
         for n in (1, 4, 16):
-            r = run_case(n, 1000, max(8.0, 64.0 / n), args.algorithm)  # loop time well above the fixed costs
+            # 32 s: the loop takes longer than the fixed costs (16 roads' synthesis, 160 instances), whose
+            # variation from run to run (memory first touched, or not) would otherwise swamp it
+            r = run_case(n, 1000, 32.0, args.algorithm)
             print(f"| {n} | {r['fmus']} | {r['wall_us_step']:.1f} | {r['cpu_us_step']:.1f} | "
                   f"{r['cpu_us_step'] / r['fmus']:.2f} | {r['short'][0]:.2f} |")
     if "harmonics" in args.what:

@@ -293,6 +293,7 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
     # the compiled loop's program (fastloop/program.py) is worked out from the Python loop: every
     # call it makes is one the Python loop makes too, so per step it moves at most as many values
     # each way and steps every slave once, in the algorithm's order
+    from cosim.simulation import fastloop
     from cosim.simulation.fastloop import program
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
@@ -335,6 +336,14 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
         steps = [slaves[o.slave].name for o in ops if o.kind == program.STEP]
         assert steps == [s for s, _ in calls["doStep"]]
         assert steps == ([s.name for s in algorithm.order] if name == "gauss-seidel" else list(ex.slaves))
+        # the slots are renumbered (0, the constant 0.0, kept) so that nine in ten calls or more
+        # find their values side by side and the FMU reads or writes them in place
+        number = fastloop._slot_layout(compiled.period, compiled.n_slots)
+        assert number[0] == 0 and sorted(number) == list(range(compiled.n_slots))
+        table, _, _, parts = fastloop._flatten(compiled)
+        kinds = [table[i].kind for i in range(parts[-1][0], parts[-1][2])]
+        in_place = sum(1 for k in kinds if k in fastloop.IN_PLACE.values())
+        assert in_place >= 0.9 * sum(1 for k in kinds if k in (*program.CALLS, *fastloop.IN_PLACE.values()))
     finally:
         ex.free()
 
