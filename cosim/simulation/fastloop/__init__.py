@@ -32,7 +32,16 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CosimError, ExportError, FMUError, FMUTerminated
-from .program import CALLS, GET, GET_RATES, SAMPLE, SET, SET_RATES, Compiled, compile_plan
+from .program import (
+    CALLS,
+    GET,
+    GET_RATES,
+    SAMPLE,
+    SET,
+    SET_RATES,
+    Compiled,
+    compile_plan,
+)
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
