@@ -336,14 +336,15 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
         steps = [slaves[o.slave].name for o in ops if o.kind == program.STEP]
         assert steps == [s for s, _ in calls["doStep"]]
         assert steps == ([s.name for s in algorithm.order] if name == "gauss-seidel" else list(ex.slaves))
-        # the slots are renumbered (0, the constant 0.0, kept) so that nine in ten calls or more
-        # find their values side by side and the FMU reads or writes them in place
-        number = fastloop._slot_layout(compiled.period, compiled.n_slots)
+        # the FMU reads and writes a call's values in place, side by side in the values array: the
+        # slots are renumbered (0, the constant 0.0, kept) so that copies into or out of a scratch
+        # row are needed for at most one value in ten the calls move
+        number = fastloop._slot_layout(compiled)
         assert number[0] == 0 and sorted(number) == list(range(compiled.n_slots))
-        table, _, _, parts = fastloop._flatten(compiled)
+        table, _, parts, _ = fastloop._flatten(compiled)
         kinds = [table[i].kind for i in range(parts[-1][0], parts[-1][2])]
-        in_place = sum(1 for k in kinds if k in fastloop.IN_PLACE.values())
-        assert in_place >= 0.9 * sum(1 for k in kinds if k in (*program.CALLS, *fastloop.IN_PLACE.values()))
+        added = kinds.count(program.COPY) - sum(1 for o in ops if o.kind == program.COPY)
+        assert 0 <= added <= 0.1 * sum(moved.values())
     finally:
         ex.free()
 

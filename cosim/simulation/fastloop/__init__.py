@@ -26,22 +26,13 @@ from ctypes import (
     cast,
     create_string_buffer,
 )
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import CosimError, ExportError, FMUError, FMUTerminated
-from .program import (
-    CALLS,
-    GET,
-    GET_RATES,
-    SAMPLE,
-    SET,
-    SET_RATES,
-    Compiled,
-    compile_plan,
-)
+from .program import CALLS, COPY, SAMPLE, SET, SET_RATES, Compiled, Op, compile_plan
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -72,7 +63,9 @@ class LoopPlan:
     into: dict[str, list] = field(default_factory=dict)
 
 
-class Op(Structure):
+class LoopOp(Structure):
+    """master_loop.c's op."""
+
     _fields_ = [("kind", c_int), ("slave", c_int), ("n", c_int), ("at", c_int),
                 ("out", c_int), ("a", c_int), ("b", c_int), ("c", c_int), ("x", c_double), ("y", c_double),
                 ("check_slave", c_int), ("check_vr", c_uint), ("lo", c_double), ("hi", c_double)]
@@ -83,8 +76,7 @@ class Plan(Structure):
         ("comp", POINTER(c_void_p)),
         ("do_step", POINTER(c_void_p)), ("get_real", POINTER(c_void_p)), ("set_real", POINTER(c_void_p)),
         ("set_rid", POINTER(c_void_p)), ("get_rod", POINTER(c_void_p)), ("names", POINTER(c_char_p)),
-        ("ops", POINTER(Op)), ("vrs", POINTER(c_uint)), ("slots", POINTER(c_int)), ("v", POINTER(c_double)),
-        ("buf", POINTER(c_double)), ("ones", POINTER(c_int)),
+        ("ops", POINTER(LoopOp)), ("vrs", POINTER(c_uint)), ("v", POINTER(c_double)), ("ones", POINTER(c_int)),
         ("n_prologue", c_int), ("n_period", c_int), ("start", POINTER(c_int)), ("sample", POINTER(c_int)),
         ("end", POINTER(c_int)), ("final", POINTER(c_int)), ("final_end", POINTER(c_int)),
         ("n_probes", c_int), ("p_slave", POINTER(c_int)), ("p_type", POINTER(c_int)), ("p_start", POINTER(c_int)),
@@ -140,55 +132,71 @@ def _input_ranges(slave) -> dict[str, tuple[float, float]]:
             if v.causality == "input" and v.type in ("Real", "Float64")}
 
 
-# master_loop.c's kinds of a call whose values lie in consecutive slots: it passes the FMU
-# v + out instead of copying them through a buffer
-IN_PLACE = {GET: SAMPLE + 1, GET_RATES: SAMPLE + 2, SET: SAMPLE + 3, SET_RATES: SAMPLE + 4}
-
-
-def _slot_layout(programs, n_slots) -> list[int]:
+def _slot_layout(compiled: Compiled) -> list[int]:
     """New numbers for the slots (slot 0, the constant 0.0, keeps its own): the calls of the
-    period first, then the others, each given consecutive numbers for its values when none of
-    them has one yet.  A renumbering only, so the programs compute the same."""
+    period first (they run at every step), the longest first, each given consecutive numbers for
+    its values when none of them has one yet (two gets of one output share its slot).  A
+    renumbering only, so the programs compute the same."""
     new = {0: 0}
-    for program in programs:
-        for o in (*program.ops, *program.final):
-            if o.kind in CALLS and len(o.slots) > 1 and len(set(o.slots)) == len(o.slots) \
-                    and not any(slot in new for slot in o.slots):
-                for slot in o.slots:
-                    new[slot] = len(new)
-    for slot in range(n_slots):
+    calls = [(rank, o) for rank, programs in enumerate((compiled.period, compiled.prologue))
+             for program in programs for o in (*program.ops, *program.final) if o.kind in CALLS]
+    for _, o in sorted(calls, key=lambda call: (call[0], -len(call[1].slots))):
+        if len(o.slots) > 1 and len(set(o.slots)) == len(o.slots) and not any(slot in new for slot in o.slots):
+            for slot in o.slots:
+                new[slot] = len(new)
+    for slot in range(compiled.n_slots):
         new.setdefault(slot, len(new))
-    return [new[slot] for slot in range(n_slots)]
+    return [new[slot] for slot in range(compiled.n_slots)]
+
+
+def _in_place(ops, number, scratch):
+    """``ops`` with slots renumbered, each call on values side by side from its ``out`` on (the
+    FMU reads or writes them in the values array): a call whose values the layout could not put
+    so goes through the slots from ``scratch`` on, copied there before a set, from there after a get."""
+    placed = []
+    for o in ops:
+        o = replace(o, out=number[o.out], ins=tuple(number[i] for i in o.ins), slots=[number[i] for i in o.slots])
+        if o.kind not in CALLS:
+            placed.append(o)
+            continue
+        if o.slots == list(range(o.slots[0], o.slots[0] + len(o.slots))):
+            placed.append(replace(o, out=o.slots[0]))
+            continue
+        copies = [Op(COPY, out=scratch + j, ins=(slot,)) if o.kind in (SET, SET_RATES) else
+                  Op(COPY, out=slot, ins=(scratch + j,)) for j, slot in enumerate(o.slots)]
+        call = replace(o, out=scratch)
+        placed += [*copies, call] if o.kind in (SET, SET_RATES) else [call, *copies]
+    return placed
 
 
 def _flatten(compiled: Compiled):
-    """The programs as one array of ops (and the value references and slots of their calls),
-    with where each program's parts start."""
-    ops, vrs, slots, parts = [], [], [], []
-    number = _slot_layout((*compiled.period, *compiled.prologue), compiled.n_slots)
-    for program in (*compiled.prologue, *compiled.period):
+    """The programs as one array of ops (and the value references of their calls), with where
+    each program's parts start, and the number of slots."""
+    programs = (*compiled.prologue, *compiled.period)
+    number = _slot_layout(compiled)
+    scratch = compiled.n_slots
+    longest = max([len(o.vrs) for pr in programs for o in (*pr.ops, *pr.final)] + [1])
+    ops, vrs, parts = [], [], []
+    for program in programs:
         start = len(ops)
-        sample = start + next(i for i, o in enumerate(program.ops) if o.kind == SAMPLE)
-        ops += program.ops
+        at = next(i for i, o in enumerate(program.ops) if o.kind == SAMPLE)
+        exchange, steps = (_in_place(part, number, scratch) for part in (program.ops[:at], program.ops[at:]))
+        ops += exchange + steps
         end = len(ops)
-        ops += program.final
-        parts.append((start, sample, end, end, len(ops)))
-    table = (Op * max(1, len(ops)))()
+        ops += _in_place(program.final, number, scratch)
+        parts.append((start, start + len(exchange), end, end, len(ops)))
+    table = (LoopOp * max(1, len(ops)))()
     for i, o in enumerate(ops):
         t = table[i]
         t.kind, t.slave, t.n, t.at = o.kind, o.slave, len(o.vrs), len(vrs)
-        ins = (*(number[i] for i in o.ins), 0, 0, 0)
-        t.out, t.a, t.b, t.c, t.x, t.y = number[o.out], ins[0], ins[1], ins[2], o.x, o.y
-        placed = [number[i] for i in o.slots]
-        if o.kind in CALLS and placed and placed == list(range(placed[0], placed[0] + len(placed))):
-            t.kind, t.out = IN_PLACE[o.kind], placed[0]
+        ins = (*o.ins, 0, 0, 0)
+        t.out, t.a, t.b, t.c, t.x, t.y = o.out, ins[0], ins[1], ins[2], o.x, o.y
         if o.check is None:
             t.check_slave, t.lo, t.hi = -1, -math.inf, math.inf
         else:
             t.check_slave, t.check_vr, t.lo, t.hi = o.check
         vrs += o.vrs
-        slots += placed if placed else [0] * len(o.vrs)
-    return table, vrs, slots, parts
+    return table, vrs, parts, scratch + longest
 
 
 # Compiled programs by the structure they were compiled for: a process that runs one system
@@ -225,7 +233,7 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         _programs[key] = (compiled, _flatten(compiled)) if compiled is not None else None
     if _programs[key] is None:
         return None
-    compiled, (table, vrs, slots, parts) = _programs[key]
+    compiled, (table, vrs, parts, n_slots) = _programs[key]
     lib = _library()
     keep = []  # ctypes arrays must outlive the call
     p = Plan()
@@ -243,11 +251,9 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     p.get_rod = arr(c_void_p, [_fn(s, "fmi2GetRealOutputDerivatives") if s.output_derivatives else 0 for s in slaves])
     p.names = arr(c_char_p, [s.name.encode() for s in slaves])
     keep.append(table)
-    p.ops, p.vrs, p.slots = table, arr(c_uint, vrs), arr(c_int, slots)
-    p.v = arr(c_double, [0.0] * compiled.n_slots)
-    longest = max([len(o.vrs) for pr in (*compiled.prologue, *compiled.period) for o in (*pr.ops, *pr.final)]
-                  + [1])
-    p.buf, p.ones = arr(c_double, [0.0] * longest), arr(c_int, [1] * longest)
+    p.ops, p.vrs = table, arr(c_uint, vrs)
+    p.v = arr(c_double, [0.0] * n_slots)
+    p.ones = arr(c_int, [1] * max([o.n for o in table] + [1]))
     p.n_prologue, p.n_period = len(compiled.prologue), len(compiled.period)
     p.start, p.sample, p.end, p.final, p.final_end = (arr(c_int, [b[j] for b in parts]) for j in range(5))
     # the recorded outputs: one get call per slave and type, straight into the columns of data

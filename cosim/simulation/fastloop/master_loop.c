@@ -15,13 +15,11 @@ typedef int (*set_rid_t)(void *, const unsigned *, size_t, const int *, const do
 typedef int (*get_rod_t)(void *, const unsigned *, size_t, const int *, double *);
 typedef void (*progress_t)(double);
 
-/* op kinds, as in program.py; then the calls whose values lie in consecutive slots from
- * v[out] on (fastloop's _flatten lays the slots out so most do): no copy through buf */
-enum { GET, GET_RATES, SET, SET_RATES, STEP, SCALE, TIMES, SLOPE, END_VALUE, SET_IF_MOVING, COPY, CHECK, SAMPLE,
-       GET_IN_PLACE, GET_RATES_IN_PLACE, SET_IN_PLACE, SET_RATES_IN_PLACE };
+/* op kinds, as in program.py */
+enum { GET, GET_RATES, SET, SET_RATES, STEP, SCALE, TIMES, SLOPE, END_VALUE, SET_IF_MOVING, COPY, CHECK, SAMPLE };
 
 typedef struct {
-    int kind, slave, n, at;   /* calls: n value references vrs[at..], values in slots slots[at..] */
+    int kind, slave, n, at;   /* calls: n value references vrs[at..], values in v[out..out + n) */
     int out, a, b, c;         /* arithmetic: v[out] from v[a], v[b], v[c] */
     double x, y;              /* its constants: factor and offset, or a step size */
     int check_slave;          /* -1, or where the value goes: a refused one is set at once there */
@@ -40,10 +38,8 @@ typedef struct {
 
     const op *ops;
     const unsigned *vrs;
-    const int *slots;
     double *v;                 /* the values; v[0] is 0.0 */
-    double *buf;               /* scratch of a call, as long as the longest */
-    const int *ones;           /* derivative orders, as long as buf */
+    const int *ones;           /* derivative orders, as long as the longest call */
     /* programs: ops [start, sample) the exchange, [sample + 1, end) the steps,
      * [final, final_end) the sets made after the last exchange */
     int n_prologue, n_period;
@@ -100,14 +96,14 @@ static int refused(plan *p, const op *o, double value, double t) {
     if (!((value) >= (o)->lo && (value) <= (o)->hi) && (st = refused(p, o, value, t))) return st
 
 /* The ops from..to, threaded: each one jumps to the next one's code (GNU C's labels as
- * values), one indirect jump per op that the processor predicts op by op. */
+ * values), one indirect jump per op that the processor predicts op by op.  A call's values lie
+ * side by side in v: the FMU reads or writes them there. */
 static int run(plan *p, int from, int to, double t) {
     static void *const code[] = {&&get, &&get_rates, &&set, &&set_rates, &&step, &&scale, &&times, &&slope,
-                                 &&end_value, &&set_if_moving, &&copy, &&check, &&done, &&get_in_place,
-                                 &&get_rates_in_place, &&set_in_place, &&set_rates_in_place};
-    double *v = p->v, *buf = p->buf;
+                                 &&end_value, &&set_if_moving, &&copy, &&check, &&done};
+    double *v = p->v;
     const op *o = p->ops + from, *last = p->ops + to;
-    int j, st, s;
+    int st, s;
 #define NEXT                                                \
     do {                                                    \
         if (++o == last) return 0;                          \
@@ -117,44 +113,20 @@ static int run(plan *p, int from, int to, double t) {
     goto *code[o->kind];
 get:
     s = o->slave;
-    if ((st = p->get_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, buf)) > 1)
-        return fail(p, s, CALL_NAMES[GET], t, st);
-    for (j = 0; j < o->n; j++) v[p->slots[o->at + j]] = buf[j];
-    NEXT;
-get_rates:
-    s = o->slave;
-    if ((st = p->get_rod[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, buf)) > 1)
-        return fail(p, s, CALL_NAMES[GET_RATES], t, st);
-    for (j = 0; j < o->n; j++) v[p->slots[o->at + j]] = buf[j];
-    NEXT;
-set:
-    s = o->slave;
-    for (j = 0; j < o->n; j++) buf[j] = v[p->slots[o->at + j]];
-    if ((st = p->set_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, buf)) > 1)
-        return fail(p, s, CALL_NAMES[SET], t, st);
-    NEXT;
-set_rates:
-    s = o->slave;
-    for (j = 0; j < o->n; j++) buf[j] = v[p->slots[o->at + j]];
-    if ((st = p->set_rid[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, buf)) > 1)
-        return fail(p, s, CALL_NAMES[SET_RATES], t, st);
-    NEXT;
-get_in_place:
-    s = o->slave;
     if ((st = p->get_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, v + o->out)) > 1)
         return fail(p, s, CALL_NAMES[GET], t, st);
     NEXT;
-get_rates_in_place:
+get_rates:
     s = o->slave;
     if ((st = p->get_rod[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, v + o->out)) > 1)
         return fail(p, s, CALL_NAMES[GET_RATES], t, st);
     NEXT;
-set_in_place:
+set:
     s = o->slave;
     if ((st = p->set_real[s](p->comp[s], p->vrs + o->at, (size_t)o->n, v + o->out)) > 1)
         return fail(p, s, CALL_NAMES[SET], t, st);
     NEXT;
-set_rates_in_place:
+set_rates:
     s = o->slave;
     if ((st = p->set_rid[s](p->comp[s], p->vrs + o->at, (size_t)o->n, p->ones, v + o->out)) > 1)
         return fail(p, s, CALL_NAMES[SET_RATES], t, st);
