@@ -183,16 +183,18 @@ static inline int ensure_extension(cosim_instance *m) {
     return (m->fresh & FRESH_EXTENSION) ? CR_OK : set_up_extension(m);
 }
 
-/* 1 if no x[k] is infinite or NaN: an exponent of all ones, tested without a branch per
- * value so that long runs (an evaluation's hundreds of filter states) vectorize. */
+/* 1 if no x[k] is infinite or NaN: x 0 is a signed zero for a finite x and a NaN (an exponent
+ * of all ones) for the others, so one or of all the products tells, without a branch per value,
+ * and long runs (an evaluation's hundreds of filter states) vectorize. */
 static int all_finite(const double *x, int n) {
-    uint64_t bad = 0, u;
+    uint64_t any = 0, u;
     int k;
     for (k = 0; k < n; k++) {
-        memcpy(&u, &x[k], sizeof u);
-        bad |= (((u >> 52) & 0x7ff) + 1) >> 11;
+        double zero = x[k] * 0.0;
+        memcpy(&u, &zero, sizeof u);
+        any |= u;
     }
-    return bad == 0;
+    return (any & 0x7ff0000000000000ULL) == 0;
 }
 
 static int check_finite(cosim_instance *m, const int *vrs, int n, const char *what) {
