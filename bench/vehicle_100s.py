@@ -32,6 +32,11 @@ from fmus.vehicles import layout
 from orchestrator.systems import vehicle_system
 
 
+# Ecos keeps both cores busy; the run right after it took 20-30 % more CPU time here (the
+# machine, not this process, slows down after such a burst), so each engine starts rested.
+REST = 1.0
+
+
 def timed(fn):
     w, c = time.perf_counter(), time.process_time()
     out = fn()
@@ -78,8 +83,10 @@ def main():
                         sim.step(n)
                         return sim.get_real("body::heave.a"), sim.get_time()
 
+                time.sleep(REST)
                 (heave_ecos, time_ecos), t_ecos, c_ecos = timed(ecos)
                 runs.setdefault("Ecos, same SSP, same step", []).append((t_ecos, c_ecos))
+                time.sleep(REST)
         median = {label: statistics.median(w for w, _ in r) for label, r in runs.items()}
         for label, r in runs.items():
             walls = [w for w, _ in r]
