@@ -517,14 +517,15 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     m->work = (double *)alloc(m, n_work, sizeof(double));
     m->next = (double *)alloc(m, INFO.n_discrete, sizeof(double));
     m->v.step_constants = (double *)alloc(m, INFO.n_step_constants, sizeof(double));
-    m->rod = (double *)alloc(m, INFO.n_states + INFO.n_computed, sizeof(double));
-    m->rod_seed = (double *)alloc(m, INFO.n_states + INFO.n_inputs + 1, sizeof(double));
+    m->rod_seed = (double *)alloc(m, 2 * INFO.n_states + INFO.n_inputs + 1 + INFO.n_computed, sizeof(double));
+    m->rod = m->rod_seed ? m->rod_seed + INFO.n_states + INFO.n_inputs + 1 : NULL;
+    m->rod_at = (int *)alloc(m, INFO.n_real, sizeof(int));
     m->setup_r = (double *)alloc(m, INFO.n_real, sizeof(double));
     m->setup_i = (int *)alloc(m, INFO.n_int, sizeof(int));
     m->setup_b = (int *)alloc(m, INFO.n_bool, sizeof(int));
     m->setup_s = (char **)alloc(m, INFO.n_string, sizeof(char *));
     if (!m->rod_seed || !m->instance_name || !m->resources || !m->v.r || !m->v.i || !m->v.b || !m->strings || !m->v.s || !m->du ||
-        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod || !m->v.step_constants ||
+        !m->u0 || !m->role || !m->role_index || !m->work || !m->next || !m->rod_at || !m->v.step_constants ||
         !m->setup_r || !m->setup_i || !m->setup_b || !m->setup_s || !m->input_range) {
         cr_fail(m, "%s: out of memory", fn);
         return NULL;
@@ -544,6 +545,13 @@ cosim_instance *cr_instantiate(const cr_host *host, const char *fn, const char *
     for (k = 0; k < INFO.n_computed; k++) {
         m->role[INFO.computed_vr[k]] = ROLE_COMPUTED;
         m->role_index[INFO.computed_vr[k]] = k;
+    }
+    for (k = 0; k < INFO.n_real; k++) {
+        int at = -1, i = m->role_index[k];
+        if (m->role[k] == ROLE_STATE) at = i;
+        else if (m->role[k] == ROLE_DERIVATIVE) at = (int)(m->rod - m->rod_seed) + i;
+        else if (m->role[k] == ROLE_COMPUTED) at = (int)(m->rod - m->rod_seed) + INFO.n_states + i;
+        m->rod_at[k] = at;
     }
     fill_input_ranges(m);
     m->discrete_base = INFO.n_discrete > 0 ? INFO.discrete_vr[0] : -1;
@@ -579,8 +587,8 @@ void cr_free_instance(cosim_instance *m) {
     release(m, m->work);
     release(m, m->next);
     release(m, m->v.step_constants);
-    release(m, m->rod);
     release(m, m->rod_seed);
+    release(m, m->rod_at);
     release(m, m->instance_name);
     release(m, m->resources);
     release(m, m);
@@ -1083,63 +1091,67 @@ CR_NOINLINE int cr_set_input_derivative(cosim_instance *m, const char *fn, unsig
     if (order != 1)
         return cr_fail(m, "%s: order %d for '%s'; only order 1 is supported", fn, order, INFO.reals[vr].name);
     if (!isfinite(value)) return cr_fail(m, "%s: derivative of '%s' is not finite", fn, INFO.reals[vr].name);
-    /* the output derivatives depend on the input rates: recomputed only if one changed */
-    if (m->du[m->role_index[vr]] != value) m->rod_valid = 0;
     m->du[m->role_index[vr]] = value;
+    m->rod_valid = 0; /* the output derivatives depend on the input rates */
     return CR_OK;
 }
 
 /* Rates set in one call, as cr_set_input_derivative would one by one; an input's finite
- * rate of order 1 (the common case) is stored at once.  The first refused stops the call. */
+ * rate of order 1 (the common case) is stored at once.  The first refused stops the call.
+ * A master sets a rate when it changes (this engine's compiled loop only then), so the output
+ * derivatives are invalidated without comparing the old rates. */
 int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
                              const double value[]) {
     size_t k;
     for (k = 0; k < n; k++) {
         unsigned r = vr[k];
-        if (r < (unsigned)INFO.n_real && m->role[r] == ROLE_INPUT && order[k] == 1 && fabs(value[k]) <= DBL_MAX) {
-            int i = m->role_index[r];
-            if (m->du[i] != value[k]) m->rod_valid = 0; /* as cr_set_input_derivative */
-            m->du[i] = value[k];
-        } else if (cr_set_input_derivative(m, fn, r, order[k], value[k]) != CR_OK)
+        if (r < (unsigned)INFO.n_real && m->role[r] == ROLE_INPUT && order[k] == 1 && fabs(value[k]) <= DBL_MAX)
+            m->du[m->role_index[r]] = value[k];
+        else if (cr_set_input_derivative(m, fn, r, order[k], value[k]) != CR_OK) {
+            m->rod_valid = 0;
             return CR_ERROR;
+        }
     }
+    m->rod_valid = 0;
     return CR_OK;
+}
+
+/* Out of line: what cr_output_derivatives refuses, worded per value as it always was. */
+static CR_NOINLINE int output_derivative_refused(cosim_instance *m, const char *fn, unsigned vr, int order) {
+    if (cr_check_vr(m, fn, vr, INFO.n_real) != CR_OK) return CR_ERROR;
+    if (order != 1) return cr_fail(m, "%s: order %d for '%s'; only order 1 is provided", fn, order, INFO.reals[vr].name);
+    return cr_fail(m, "%s: '%s' is not an output or a derivative", fn, INFO.reals[vr].name);
 }
 
 int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t nvr, const int order[],
                           double value[]) {
     int ns = INFO.n_states, k;
-    double *seed;
+    double *seed = m->rod_seed;
+    uint64_t any = 0, u;
     size_t j;
-    int status;
-    for (j = 0; j < nvr; j++) {
-        if (cr_check_vr(m, fn, vr[j], INFO.n_real) != CR_OK) return CR_ERROR;
-        if (order[j] != 1)
-            return cr_fail(m, "%s: order %d for '%s'; only order 1 is provided", fn, order[j], INFO.reals[vr[j]].name);
-    }
+    for (j = 0; j < nvr; j++)
+        if (vr[j] >= (unsigned)INFO.n_real || m->rod_at[vr[j]] < 0 || order[j] != 1)
+            return output_derivative_refused(m, fn, vr[j], order[j]);
     if (ensure_derivatives(m) != CR_OK) return CR_ERROR;
     if (!m->rod_valid) {
         /* dy/dt = dy/dx * dx/dt + dy/du * du/dt + partial dy/dt, for all outputs at once */
-        seed = m->rod_seed;
         for (k = 0; k < ns; k++) seed[k] = m->v.r[INFO.derivative_vr[k]];
         for (k = 0; k < INFO.n_inputs; k++) seed[ns + k] = m->du[k];
         seed[ns + INFO.n_inputs] = 1.0;
         cosim_jacobian_product(&m->v, seed, m->rod);
         m->rod_valid = 1;
     }
-    status = CR_OK;
-    for (j = 0; j < nvr && status == CR_OK; j++) {
-        switch (m->role[vr[j]]) {
-        case ROLE_DERIVATIVE: value[j] = m->rod[m->role_index[vr[j]]]; break;
-        case ROLE_COMPUTED: value[j] = m->rod[ns + m->role_index[vr[j]]]; break;
-        case ROLE_STATE: value[j] = m->v.r[INFO.derivative_vr[m->role_index[vr[j]]]]; break;
-        default: status = cr_fail(m, "%s: '%s' is not an output or a derivative", fn, INFO.reals[vr[j]].name);
-        }
-        if (status == CR_OK && !isfinite(value[j]))
-            status = cr_fail(m, "%s: the derivative of '%s' is not finite at t = %.17g s", fn, INFO.reals[vr[j]].name,
-                             m->v.time);
+    for (j = 0; j < nvr; j++) { /* as all_finite: one test for all, the message from a second pass */
+        double zero = (value[j] = seed[m->rod_at[vr[j]]]) * 0.0;
+        memcpy(&u, &zero, sizeof u);
+        any |= u;
     }
-    return status;
+    if (any & 0x7ff0000000000000ULL)
+        for (j = 0; j < nvr; j++)
+            if (!isfinite(value[j]))
+                return cr_fail(m, "%s: the derivative of '%s' is not finite at t = %.17g s", fn,
+                               INFO.reals[vr[j]].name, m->v.time);
+    return CR_OK;
 }
 
 /* The discrete states after a step: one copy when their value references are consecutive,

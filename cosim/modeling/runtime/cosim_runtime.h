@@ -102,7 +102,10 @@ struct cosim_instance {
     int *setup_i, *setup_b;
     char **setup_s;
     double *rod;               /* output derivatives of every derivative and computed real */
-    double *rod_seed;          /* its Jacobian seed, allocated once: the master's callbacks may be slow */
+    double *rod_seed;          /* its Jacobian seed (state derivatives first), allocated once with rod
+                                * after it: the master's callbacks may be slow */
+    int *rod_at;               /* per real value reference: where in rod_seed its output derivative
+                                * is (a state's is its derivative, in the seed), -1 if it has none */
     int rod_valid;             /* rod is up to date (a master asks one output at a time) */
 };
 
