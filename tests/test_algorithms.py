@@ -341,7 +341,7 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
         # row are needed for at most one value in ten the calls move
         number = fastloop._slot_layout(compiled)
         assert number[0] == 0 and sorted(number) == list(range(compiled.n_slots))
-        table, _, parts, _ = fastloop._flatten(compiled)
+        table, _, parts, _, _ = fastloop._flatten(compiled)
         kinds = [table[i].kind for i in range(parts[-1][0], parts[-1][2])]
         added = kinds.count(program.COPY) - sum(1 for o in ops if o.kind == program.COPY)
         assert 0 <= added <= 0.1 * sum(moved.values())

@@ -171,7 +171,7 @@ def _in_place(ops, number, scratch):
 
 def _flatten(compiled: Compiled):
     """The programs as one array of ops (and the value references of their calls), with where
-    each program's parts start, and the number of slots."""
+    each program's parts start, the number of slots and the most values one call moves."""
     programs = (*compiled.prologue, *compiled.period)
     number = _slot_layout(compiled)
     scratch = compiled.n_slots
@@ -196,7 +196,7 @@ def _flatten(compiled: Compiled):
         else:
             t.check_slave, t.check_vr, t.lo, t.hi = o.check
         vrs += o.vrs
-    return table, vrs, parts, scratch + longest
+    return table, vrs, parts, scratch + longest, longest
 
 
 # Compiled programs by the structure they were compiled for: a process that runs one system
@@ -233,7 +233,7 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
         _programs[key] = (compiled, _flatten(compiled)) if compiled is not None else None
     if _programs[key] is None:
         return None
-    compiled, (table, vrs, parts, n_slots) = _programs[key]
+    compiled, (table, vrs, parts, n_slots, longest) = _programs[key]
     lib = _library()
     keep = []  # ctypes arrays must outlive the call
     p = Plan()
@@ -253,7 +253,7 @@ def run_fixed_step(ex, plan: LoopPlan, n_steps, every, t0, probes, data, progres
     keep.append(table)
     p.ops, p.vrs = table, arr(c_uint, vrs)
     p.v = arr(c_double, [0.0] * n_slots)
-    p.ones = arr(c_int, [1] * max([o.n for o in table] + [1]))
+    p.ones = arr(c_int, [1] * longest)
     p.n_prologue, p.n_period = len(compiled.prologue), len(compiled.period)
     p.start, p.sample, p.end, p.final, p.final_end = (arr(c_int, [b[j] for b in parts]) for j in range(5))
     # the recorded outputs: one get call per slave and type, straight into the columns of data
