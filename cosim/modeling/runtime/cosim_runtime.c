@@ -686,20 +686,25 @@ CR_NOINLINE int cr_set_real(cosim_instance *m, const char *fn, unsigned vr, doub
     return CR_OK;
 }
 
-/* Values set one call at a time, as cr_set_real would one by one, but an input within its
- * range (the common case) is stored at once and the call invalidates once.  A value refused
- * stops the call with the values before it stored, as before. */
+/* Values set one call at a time, as cr_set_real would one by one, but inputs within their
+ * range (the common case) are stored at once and the call invalidates once.  A value refused
+ * stops the call with the values before it stored, as before.  The common case runs in a loop
+ * of its own, with no call in it, so that its pointers stay in registers; from the first value
+ * it does not take on, the values go one by one. */
 int cr_set_reals(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const double x[]) {
+    const struct cr_range *range = m->input_range;
+    double *reals = m->v.r;
     size_t k;
     for (k = 0; k < n; k++) {
         unsigned r = vr[k];
-        if (r < (unsigned)INFO.n_real && x[k] >= m->input_range[r].lo && x[k] <= m->input_range[r].hi)
-            m->v.r[r] = x[k];
-        else if (cr_set_real(m, fn, r, x[k]) != CR_OK) {
+        if (!(r < (unsigned)INFO.n_real && x[k] >= range[r].lo && x[k] <= range[r].hi)) break;
+        reals[r] = x[k];
+    }
+    for (; k < n; k++)
+        if (cr_set_real(m, fn, vr[k], x[k]) != CR_OK) {
             if (k > 0) invalidate(m);
             return CR_ERROR;
         }
-    }
     if (n > 0) invalidate(m);
     return CR_OK;
 }
@@ -1097,22 +1102,23 @@ CR_NOINLINE int cr_set_input_derivative(cosim_instance *m, const char *fn, unsig
 }
 
 /* Rates set in one call, as cr_set_input_derivative would one by one; an input's finite
- * rate of order 1 (the common case) is stored at once.  The first refused stops the call.
- * A master sets a rate when it changes (this engine's compiled loop only then), so the output
- * derivatives are invalidated without comparing the old rates. */
+ * rate of order 1 (the common case) is stored at once, in a loop with no call in it (as
+ * cr_set_reals), and from the first other one the rates go one by one.  The first refused stops
+ * the call.  A master sets a rate when it changes (this engine's compiled loop only then), so the
+ * output derivatives are invalidated without comparing the old rates. */
 int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
                              const double value[]) {
+    const int *role = m->role, *role_index = m->role_index;
+    double *du = m->du;
     size_t k;
+    m->rod_valid = 0;
     for (k = 0; k < n; k++) {
         unsigned r = vr[k];
-        if (r < (unsigned)INFO.n_real && m->role[r] == ROLE_INPUT && order[k] == 1 && fabs(value[k]) <= DBL_MAX)
-            m->du[m->role_index[r]] = value[k];
-        else if (cr_set_input_derivative(m, fn, r, order[k], value[k]) != CR_OK) {
-            m->rod_valid = 0;
-            return CR_ERROR;
-        }
+        if (!(r < (unsigned)INFO.n_real && role[r] == ROLE_INPUT && order[k] == 1 && fabs(value[k]) <= DBL_MAX)) break;
+        du[role_index[r]] = value[k];
     }
-    m->rod_valid = 0;
+    for (; k < n; k++)
+        if (cr_set_input_derivative(m, fn, vr[k], order[k], value[k]) != CR_OK) return CR_ERROR;
     return CR_OK;
 }
 

@@ -82,7 +82,7 @@ struct cosim_instance {
     /* Per real value reference, for the common case of a set: an input settable in every
      * state a set is, accepted at once if within [lo, hi], its range clamped to finite values
      * (so one test also refuses NaN and infinities); empty (lo > hi) for all other reals. */
-    struct { double lo, hi; } *input_range;
+    struct cr_range { double lo, hi; } *input_range;
     int rk4_nsub;              /* RK4 substeps of a step of rk4_h with h_sub: the last step's, reused */
     double rk4_h, rk4_h_sub;
 
