@@ -72,21 +72,35 @@ int fmi3_as_fmi2_get_real_output_derivatives(void *c, const unsigned *vr, size_t
     return s->get_output_derivatives(s->instance, vr, n, order, values, n);
 }
 
+/* An input's rate is a variable of its own in FMI 3.0: the rates go in one fmi3SetFloat64 call
+ * per RATE_CHUNK, to the variables that are their derivatives, as if set one by one. */
+#define RATE_CHUNK 32
 int fmi3_as_fmi2_set_real_input_derivatives(void *c, const unsigned *vr, size_t n, const int *order,
                                             const double *values) {
     fmi3_calls *s = (fmi3_calls *)c;
-    size_t k;
-    int j;
-    for (k = 0; k < n; k++) {
-        int found = -1;
-        if (order[k] != 1) return FMI2_ERROR;
-        for (j = 0; j < s->n_input_derivatives; j++)
-            if (s->input_vr[j] == vr[k]) found = j;
-        if (found < 0) return FMI2_ERROR; /* the adapter offers the loop only inputs that have one */
-        {
-            int status = s->set_float64(s->instance, &s->derivative_vr[found], 1, &values[k], 1);
-            if (status > 1) return status;
+    fmi3ValueReference derivative[RATE_CHUNK];
+    size_t k = 0;
+    int next = 0;
+    while (k < n) {
+        size_t start = k, count = 0;
+        int refused = 0, status;
+        for (; k < n && count < RATE_CHUNK; k++) {
+            /* looked for from after the previous one on: a call's inputs mostly come in the
+             * adapter's order, so that is one comparison */
+            int tried = 0, j = next;
+            for (; tried < s->n_input_derivatives; tried++, j = j + 1 < s->n_input_derivatives ? j + 1 : 0)
+                if (s->input_vr[j] == vr[k]) break;
+            /* the adapter offers the loop only inputs that have one, and only order 1 */
+            if (order[k] != 1 || tried == s->n_input_derivatives) {
+                refused = 1;
+                break;
+            }
+            derivative[count++] = s->derivative_vr[j];
+            next = j + 1 < s->n_input_derivatives ? j + 1 : 0;
         }
+        if (count > 0 && (status = s->set_float64(s->instance, derivative, count, values + start, count)) > 1)
+            return status;
+        if (refused) return FMI2_ERROR;
     }
     return 0;
 }

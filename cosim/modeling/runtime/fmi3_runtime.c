@@ -9,6 +9,7 @@
  * them like any input and the core extrapolates the input over the step, as
  * FMI 2.0's fmi2SetRealInputDerivatives does.  This file must never name a model. */
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -166,20 +167,28 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 
 /* --------------------------------------------------------- get and set */
 
+/* The entries before the first that is not a core real, from k on: the core reads or sets a
+ * run of them in one call, as FMI 2.0's get and set do. */
+static size_t real_run(const fmi3ValueReference vr[], size_t k, size_t nvr) {
+    size_t j = k;
+    while (j < nvr && vr[j] < VR_INT0) j++;
+    return j - k;
+}
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
-    size_t k;
+    size_t k, run;
     double *z = NULL;
     GUARD("fmi3GetFloat64", ST_READABLE, -1);
     if (count_mismatch(m, "fmi3GetFloat64", nvr, nValues) != fmi3OK) return fmi3Error;
     for (k = 0; k < nvr; k++) {
         fmi3ValueReference r = vr[k];
-        if (r < VR_INT0) {
-            if (cr_prepare_real(m, r) != CR_OK) { /* only what is asked for, as fmi2GetReal */
+        if ((run = real_run(vr, k, nvr)) > 0) { /* only what is asked for, and refused if not finite, as fmi2GetReal */
+            if (cr_get_reals(m, "fmi3GetFloat64", vr + k, run, values + k) != CR_OK) {
                 free(z);
                 return fmi3Error;
             }
-            values[k] = m->v.r[r];
+            k += run - 1;
         }
         else if (r == VR_TIME) values[k] = m->v.time;
         else if (r >= VR_INDICATOR0 && r < VR_INPUT_DER0) {
@@ -242,18 +251,22 @@ fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], s
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
                           size_t nValues) {
-    size_t k;
+    size_t k, run;
     GUARD("fmi3SetFloat64", SETTABLE, -1);
     if (count_mismatch(m, "fmi3SetFloat64", nvr, nValues) != fmi3OK) return fmi3Error;
     for (k = 0; k < nvr; k++) {
         fmi3ValueReference r = vr[k];
-        if (r < VR_INT0) {
-            if (cr_set_real(m, "fmi3SetFloat64", r, values[k]) != CR_OK) return fmi3Error;
+        if ((run = real_run(vr, k, nvr)) > 0) { /* as fmi2SetReal: the values before a refused one stay set */
+            if (cr_set_reals(m, "fmi3SetFloat64", vr + k, run, values + k) != CR_OK) return fmi3Error;
+            k += run - 1;
         } else if (r >= VR_INPUT_DER0 && r < VR_END) {
             /* an input derivative is an input: settable whenever inputs are, used by the next
              * Co-Simulation step (Model Exchange keeps it and integrates the inputs it is given) */
-            if (cr_set_input_derivative(m, "fmi3SetFloat64", (unsigned)INFO.input_vr[r - VR_INPUT_DER0], 1,
-                                        values[k]) != CR_OK)
+            if (fabs(values[k]) <= DBL_MAX) { /* the common case, stored as cr_set_input_derivatives does */
+                m->du[r - VR_INPUT_DER0] = values[k];
+                m->rod_valid = 0;
+            } else if (cr_set_input_derivative(m, "fmi3SetFloat64", (unsigned)INFO.input_vr[r - VR_INPUT_DER0], 1,
+                                               values[k]) != CR_OK)
                 return fmi3Error;
         } else if (r == VR_TIME || (r >= VR_INDICATOR0 && r < VR_INPUT_DER0)) {
             return (fmi3Status)cr_fail(m, "%s: '%s' is computed by the model and cannot be set", INFO.model_name,
