@@ -1122,6 +1122,17 @@ int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned v
     return CR_OK;
 }
 
+/* The rate of the model's i-th input (FMI 3.0 gives each its own variable), as
+ * cr_set_input_derivative of that input: a finite one is stored at once. */
+int cr_set_input_rate(cosim_instance *m, const char *fn, int i, double value) {
+    if (fabs(value) <= DBL_MAX) {
+        m->du[i] = value;
+        m->rod_valid = 0;
+        return CR_OK;
+    }
+    return cr_set_input_derivative(m, fn, (unsigned)INFO.input_vr[i], 1, value);
+}
+
 /* Out of line: what cr_output_derivatives refuses, worded per value as it always was. */
 static CR_NOINLINE int output_derivative_refused(cosim_instance *m, const char *fn, unsigned vr, int order) {
     if (cr_check_vr(m, fn, vr, INFO.n_real) != CR_OK) return CR_ERROR;

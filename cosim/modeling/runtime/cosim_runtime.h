@@ -164,6 +164,7 @@ int cr_adjoint(cosim_instance *m, const char *fn, const unsigned unknown[], size
 
 /* ------------------------------------------------------ Co-Simulation */
 int cr_set_input_derivative(cosim_instance *m, const char *fn, unsigned vr, int order, double value);
+int cr_set_input_rate(cosim_instance *m, const char *fn, int i, double value);
 int cr_set_input_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],
                              const double value[]);
 int cr_output_derivatives(cosim_instance *m, const char *fn, const unsigned vr[], size_t n, const int order[],

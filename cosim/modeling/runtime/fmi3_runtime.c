@@ -9,7 +9,6 @@
  * them like any input and the core extrapolates the input over the step, as
  * FMI 2.0's fmi2SetRealInputDerivatives does.  This file must never name a model. */
 
-#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -262,12 +261,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         } else if (r >= VR_INPUT_DER0 && r < VR_END) {
             /* an input derivative is an input: settable whenever inputs are, used by the next
              * Co-Simulation step (Model Exchange keeps it and integrates the inputs it is given) */
-            if (fabs(values[k]) <= DBL_MAX) { /* the common case, stored as cr_set_input_derivatives does */
-                m->du[r - VR_INPUT_DER0] = values[k];
-                m->rod_valid = 0;
-            } else if (cr_set_input_derivative(m, "fmi3SetFloat64", (unsigned)INFO.input_vr[r - VR_INPUT_DER0], 1,
-                                               values[k]) != CR_OK)
-                return fmi3Error;
+            if (cr_set_input_rate(m, "fmi3SetFloat64", (int)(r - VR_INPUT_DER0), values[k]) != CR_OK) return fmi3Error;
         } else if (r == VR_TIME || (r >= VR_INDICATOR0 && r < VR_INPUT_DER0)) {
             return (fmi3Status)cr_fail(m, "%s: '%s' is computed by the model and cannot be set", INFO.model_name,
                                        r == VR_TIME ? "time" : "event indicator");
