@@ -47,6 +47,7 @@ _idle_lock = threading.Lock()
 
 
 def _wrapper(cls, md, folder, identifier, name):
+    """A wrapper given back by ``_give_back`` for this library, or a new one."""
     with _idle_lock:
         kept = _idle.get((cls, folder, identifier))
         fmu = kept.pop() if kept else None
@@ -54,6 +55,12 @@ def _wrapper(cls, md, folder, identifier, name):
         return cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=identifier, instanceName=name)
     fmu.instanceName = name
     return fmu
+
+
+def _give_back(fmu):
+    """Keep the wrapper of a freed instance, under the key ``_wrapper`` looks it up by."""
+    with _idle_lock:
+        _idle.setdefault((type(fmu), fmu.unzipDirectory, fmu.modelIdentifier), []).append(fmu)
 
 
 class FMI2Instance(FMUInstance):
@@ -177,8 +184,7 @@ class FMI2Instance(FMUInstance):
             self.fmu.freeInstance()
             return
         self.fmu.fmi2FreeInstance(self.fmu.component)
-        with _idle_lock:
-            _idle.setdefault((type(self.fmu), self.fmu.unzipDirectory, self.fmu.modelIdentifier), []).append(self.fmu)
+        _give_back(self.fmu)
 
     def function_address(self, name: str) -> int:
         """The address of an FMI function of this instance's library (for the compiled loop)."""
