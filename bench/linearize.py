@@ -14,7 +14,12 @@
    one whose bump stop is hit, the bus (class B, 20 m/s) within 5 %, the van with interleaf friction
    (class A, 60 km/h) within 10 %; beside each, the time-domain estimator's own standard error.
 
-    python bench/linearize.py --statistical [CASE ...]   # only 5 (bilinear, stop, hard-stop, leaf, bus, van)"""
+    python bench/linearize.py --statistical [CASE ...]   # only 5 (bilinear, stop, hard-stop, leaf, bus, van)
+
+6. where the bus's travel bias comes from: the bus in the time domain as it is and with every damper
+   replaced by a linear one of its statistical equivalent, road seeds 1-3, against the statistical RMS.
+
+    python bench/linearize.py --bus-dampers [--duration 1210]"""
 
 from __future__ import annotations
 
@@ -270,6 +275,44 @@ def statistical_checks(cases, duration=310.0):
         statistical_check(label, make(), tolerance)
 
 
+def bus_damper_check(duration):
+    """The bus's travel RMS, mean over road seeds 1-3 and both sides, in the time domain with its own
+    dampers and with linear dampers of the statistical equivalents, against the statistical RMS: if
+    the linear-damper runs meet the statistical value, the bias is the Gaussian closure of the dampers'
+    knees, not the linear model or the spectral step."""
+    from pathlib import Path
+
+    from cosim.analysis.statistical import StatisticalLinearizer
+    from orchestrator.analysis_cli import road_spectrum
+
+    path = Path(__file__).resolve().parent.parent / "systems/bus_vehicle.toml"
+    axles = ("front_axle", "rear_axle")
+    travel = {axle: [f"{axle}.{side}.travel" for side in ("left", "right")] for axle in axles}
+    outputs = [name for names in travel.values() for name in names]
+    resolved = resolve(build(system_file_case(path, duration)))
+    with Linearizer(resolved, outputs=outputs, check_switches=False) as lz:
+        result = StatisticalLinearizer(lz, road_spectrum(resolved)).linearize()
+        predicted = spectral(result.linear_system, road_spectrum(resolved), outputs).rms
+    equivalent = {axle: float(np.mean([e.coefficient for e in result.elements
+                                       if e.component == axle and e.name.endswith("damper")])) for axle in axles}
+    linear = {f"{axle}.damper.{way}.{k}": equivalent[axle] for axle in axles
+              for way in ("rebound", "compression") for k in ("d_low", "d_mid", "d_high")}
+    print(f"bus, {duration - 10:g} s after 10 s settling, road seeds 1-3; statistical equivalent dampers "
+          + ", ".join(f"{axle} {c:.5g} N.s/m" for axle, c in equivalent.items()))
+    for label, dampers in (("own dampers", {}), ("linear dampers at the equivalents", linear)):
+        rms = {name: [] for name in outputs}
+        for seed in (1, 2, 3):
+            frame = simulate(resolve(build(system_file_case(path, duration, {"road.random.seed": seed, **dampers}))),
+                             record=outputs, output_interval=0.002)
+            kept = frame[frame["time"] >= 10.0]
+            for name in outputs:
+                rms[name].append(float(np.std(kept[name])))
+        for axle, names in travel.items():
+            measured = float(np.mean([rms[n] for n in names]))
+            print(f"  {label:<34} {axle}.travel RMS {measured:.5g} m, statistical {predicted[names[0]]:.5g} m: "
+                  f"{100 * (predicted[names[0]] / measured - 1):+.2f} %")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="timings only, no 400 s runs")
@@ -278,8 +321,13 @@ def main():
                          "default all)")
     ap.add_argument("--duration", type=float, default=310.0,
                     help="time-domain run of the statistical checks [s] (default 310: 300 s after 10 s settling)")
+    ap.add_argument("--bus-dampers", action="store_true",
+                    help="only the bus's travel with its own and with equivalent linear dampers (6)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")  # switch warnings of the split carrier's joint stops are shown by cosim modes
+    if args.bus_dampers:
+        bus_damper_check(args.duration)
+        return
     if args.statistical is not None:
         statistical_checks(args.statistical or ["bilinear", "stop", "hard-stop", "leaf", "bus", "van"], args.duration)
         return
