@@ -139,15 +139,12 @@ def _run(args):
 
 
 def _sweep(args):
-    from orchestrator import study_check, sweep, sweep_file
-    from orchestrator.run import prepare
+    from orchestrator import sweep, sweep_file
 
     plan = sweep_file.read(args.sweep)
     if not Path(args.system).is_file():  # a user error: one line and exit 2, before a cluster starts
         print(f"cosim: {args.system}: no such system file", file=sys.stderr)
         return 2
-    system = prepare(args.system)[0]
-    study_check.check_sweep(system, plan)  # before a worker starts or the output folder is made
     t0 = time.perf_counter()
     table = sweep.run_sweep(args.system, plan, args.output, workers=args.workers, scheduler=_scheduler(args),
                             retry_failed=args.retry_failed)
@@ -160,14 +157,12 @@ def _sweep(args):
 
 
 def _optimize(args):
-    from orchestrator import optimize, optimize_file, study_check
-    from orchestrator.run import prepare
+    from orchestrator import optimize, optimize_file
 
     problem = optimize_file.read(args.optimization)
     if not Path(args.system).is_file():
         print(f"cosim: {args.system}: no such system file", file=sys.stderr)
         return 2
-    study_check.check_optimization(prepare(args.system)[0], problem)
     res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=_scheduler(args))
     at = ", ".join(f"{k} = {v:.6g}" for k, v in res.x.items())
     print(f"{args.output}: {problem.objective} = {res.row[problem.objective]:.6g} at {at} "

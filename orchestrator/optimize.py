@@ -30,7 +30,7 @@ import pandas as pd
 
 from cosim.errors import CosimError
 
-from . import metadata, sweep_store
+from . import metadata, study_check, sweep_store
 from .optimize_file import REFERENCE, Problem
 from .run import prepare
 from .sweep import Evaluator, row, start_client
@@ -229,10 +229,15 @@ class Optimization:
 
 def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, scheduler=None,
              client=None, stream=None) -> Outcome:
-    """Run the optimization into ``out`` (resumes there) and write its tables, figures and page."""
+    """Run the optimization into ``out`` (resumes there) and write its tables, figures and page.
+
+    The problem is checked against the system first (orchestrator.study_check): its names,
+    values, bounds, objective and constraints; one that does not fit raises StudyCheckError
+    naming every problem before a worker starts or ``out`` is made."""
     from . import optimize_report
 
     system, source = prepare(system)
+    study_check.check_optimization(system, problem)
     out = Path(out)
     own = client is None
     cluster = None

@@ -19,9 +19,8 @@ from cosim.systems.resolve import _check_parameters
 
 from . import overrides as _overrides
 from .optimize_file import REFERENCE, Problem
-from .sweep import recorded
 from .sweep_file import Sweep, SweepFileError
-from .sweep_worker import criterion_names
+from .sweep_worker import criterion_names, recorded
 
 RUN_OPTIONS = ("stop_time", "step_size", "algorithm", "output_interval")
 SHOWN = 12  # values of one key reported at most; the rest are counted

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import metadata, shipping, sweep_faults, sweep_store
+from . import metadata, shipping, study_check, sweep_faults, sweep_store
 from .cluster import Scheduler, connect, wait_for_workers
 from .progress import Bar
-from .run import EVALUATION, prepare
+from .run import prepare
 from .sweep_file import Sweep
-from .sweep_worker import run_points
+from .sweep_worker import recorded, run_points
 
 
 def record_list(job, blobs, options: dict) -> list[str]:
@@ -44,19 +44,6 @@ def record_list(job, blobs, options: dict) -> list[str]:
         return [v for v in md.modelVariables if v.causality == "output"]
 
     return recorded(list(job.components), outputs, options)
-
-
-def recorded(components, outputs, options: dict) -> list[str]:
-    """``record_list`` for components given by name, ``outputs(name)`` their output variables
-    (also what orchestrator.study_check checks a study's criteria against)."""
-    keep = list(options.get("record", []))
-    if EVALUATION in components:
-        keep += [f"{EVALUATION}.{v.name}" for v in outputs(EVALUATION) if v.type == "Real"
-                 and not v.name.endswith(("running_rms", "weighted", "running"))]
-    if not keep:
-        keep = [f"{name}.{v.name}" for name in components for v in outputs(name)
-                if v.type in ("Real", "Integer", "Boolean")]
-    return keep
 
 
 def start_client(scheduler=None, workers=2):
@@ -210,13 +197,21 @@ def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | No
 
 def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, scheduler=None,
               retry_failed: bool = False, progress: bool = True, client=None, chunk=None,
-              flush_points: int = 1000, flush_seconds: float = 10.0, stats: dict | None = None) -> pd.DataFrame:
+              flush_points: int = 1000, flush_seconds: float = 10.0, stats: dict | None = None,
+              check: bool = True) -> pd.DataFrame:
     """Run the points not yet finished in ``out``; returns the criteria table of all points.
+
+    The sweep is checked against the system first (orchestrator.study_check): a file that does
+    not fit raises StudyCheckError naming every problem before a worker starts or ``out`` is
+    made. ``check=False`` runs the points as given; a worker then refuses a bad value as that
+    point's failure.
 
     ``stats``, when given, receives the client's own cost: ``points``, ``bookkeeping_s`` (time in
     writing and counting finished points), ``pack_s`` (export, hashing, scatter) and ``run_s``."""
     out = Path(out)
     system, source = prepare(system)
+    if check:
+        study_check.check_sweep(system, sweep)
     done = {}
     if out.is_dir():
         sweep_store.quarantine(out)  # a damaged part's points are not finished: they run again

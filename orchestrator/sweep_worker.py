@@ -97,6 +97,21 @@ def drop(key) -> None:
         entry[1].free()
 
 
+def recorded(components, outputs, options: dict) -> list[str]:
+    """What a point records: the evaluation FMU's criteria outputs plus the study's ``record``;
+    without either, every output. ``components`` by name, ``outputs(name)`` their output
+    variables (the sweep's record list; also what orchestrator.study_check checks a study's
+    criteria against)."""
+    keep = list(options.get("record", []))
+    if EVALUATION in components:
+        keep += [f"{EVALUATION}.{v.name}" for v in outputs(EVALUATION) if v.type == "Real"
+                 and not v.name.endswith(("running_rms", "weighted", "running"))]
+    if not keep:
+        keep = [f"{name}.{v.name}" for name in components for v in outputs(name)
+                if v.type in ("Real", "Integer", "Boolean")]
+    return keep
+
+
 def criterion_names(keys: list[str]) -> list[str]:
     """The names ``criteria`` gives the recorded signals ``keys``."""
     prefix = EVALUATION + "."

@@ -14,6 +14,7 @@ import pytest
 from test_orchestrator_cli import ROOT, cosim
 
 from orchestrator import optimize, optimize_file, sweep_store
+from orchestrator.study_check import StudyCheckError
 
 SYSTEM = ROOT / "systems" / "lev_quarter.toml"
 
@@ -90,9 +91,11 @@ def test_a_rerun_resumes_without_simulating(optimized, client):
     assert again.x == res.x and again.fitness == res.fitness
 
 
-def test_a_criterion_that_is_not_in_the_results_is_named(client, tmp_path):
-    with pytest.raises(optimize.OptimizationError, match="criterion 'tire.nope' is not in the results"):
-        optimize.optimize(SYSTEM, problem(objective="tire.nope"), tmp_path, client=client, stream=io.StringIO())
+def test_an_objective_that_is_not_a_criterion_is_named_before_anything_runs(client, tmp_path):
+    with pytest.raises(StudyCheckError, match="objective: 'tire.nope' is not a criterion of this system"):
+        optimize.optimize(SYSTEM, problem(objective="tire.nope"), tmp_path / "out", client=client,
+                          stream=io.StringIO())
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("text, message", [

@@ -31,12 +31,13 @@ record = ["body.body.a"]
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    """The sweep run from Python: `cosim sweep` refuses this file before it runs (its -1.0 is outside
-    d_bw's range; tests/test_study_check.py), run_sweep runs the points as given."""
+    """The sweep run unchecked: run_sweep and `cosim sweep` refuse this file before it runs (its -1.0
+    is outside d_bw's range; tests/test_study_check.py); with check=False the points run as given
+    and the worker refuses the bad value as that point's failure."""
     folder = tmp_path_factory.mktemp("sweep")
     (folder / "sweep.toml").write_text(SWEEP)
     table = sweep.run_sweep(ROOT / "systems" / "lev_quarter.toml", sweep_file.read(folder / "sweep.toml"),
-                            folder / "out", workers=2, progress=False)
+                            folder / "out", workers=2, progress=False, check=False)
     return folder, table
 
 

@@ -7,7 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import cli
+from cosim.errors import CosimError
+from orchestrator import cli, optimize, optimize_file, sweep, sweep_file
+from orchestrator.study_check import StudyCheckError
 
 ROOT = Path(__file__).resolve().parents[1]
 SYSTEM = ROOT / "systems" / "lev_quarter.toml"
@@ -79,3 +81,32 @@ OPTIMIZATION_CASES = {
 def test_an_optimization_file_that_does_not_fit_its_system_is_refused_before_it_runs(case, tmp_path, capsys):
     _, out = _refused(capsys, tmp_path, "optimize", OPTIMIZATION, "o.toml", *OPTIMIZATION_CASES[case])
     assert "successfully" not in out
+
+
+# A scheduler address nothing listens on: a run that got as far as connecting would fail there with
+# another error, so the study-check error shows the check came before any worker or cluster.
+NOWHERE = "tcp://127.0.0.1:9"
+
+
+def test_a_sweep_run_from_python_is_checked_before_a_worker_starts(tmp_path):
+    (tmp_path / "s.toml").write_text(SWEEP.replace('"car.d_bw" = [', '"car.d_bww" = ['))
+    with pytest.raises(StudyCheckError) as info:
+        sweep.run_sweep(SYSTEM, sweep_file.read(tmp_path / "s.toml"), tmp_path / "out", scheduler=NOWHERE,
+                        progress=False)
+    assert isinstance(info.value, CosimError)
+    assert info.value.problems == [f"{tmp_path / 's.toml'}: 'car.d_bww': component 'car': no variable 'd_bww' "
+                                   "to set (did you mean 'd_bw'?)"]
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_optimization_run_from_python_is_checked_before_a_worker_starts(tmp_path):
+    (tmp_path / "o.toml").write_text(OPTIMIZATION.replace('objective = "tire.dynamic.rms"',
+                                                          'objective = "tire.dynamc.rms"'))
+    with pytest.raises(StudyCheckError) as info:
+        optimize.optimize(SYSTEM, optimize_file.read(tmp_path / "o.toml"), tmp_path / "out", scheduler=NOWHERE)
+    assert isinstance(info.value, CosimError)
+    [line] = info.value.problems
+    assert line.startswith(f"{tmp_path / 'o.toml'}: [optimize] objective: 'tire.dynamc.rms' is not a criterion "
+                           "of this system (did you mean 'tire.dynamic.rms'?) (criteria: ")
+    assert "tire.dynamic.rms" in line.split("(criteria: ")[1].split(", ")  # what is allowed, named
+    assert not (tmp_path / "out").exists()
