@@ -40,8 +40,9 @@ def _cases():
                          {"mount.z": lambda t: z2(t), "mount.v": lambda t: v2(t),
                           "tire.F": lambda t: 223 * G + 3000 * np.sin(2 * np.pi * 6 * t)},
                          ["mount.F", "hub.z", "carrier.z", "joint.travel", "travel"]),
-        # progressive table, friction and bump-stop all engaged
-        "LeafEquivalent": ({"friction.F_max": 400.0, "rate.factor1": 1.6, "rate.factor2": 1.1, "rate.factor4": 1.2,
+        # progressive table, friction and bump-stop all engaged (friction: 400 N band, beta 2 mm, so its
+        # stiffness after a reversal, 2 F_c / beta = 400 kN/m, is the one the former variant had here)
+        "LeafEquivalent": ({"friction.F_c": 400.0, "rate.factor1": 1.6, "rate.factor2": 1.1, "rate.factor4": 1.2,
                             "rate.factor5": 2.0, "stop.bump": 0.04, **bilinear},
                            {"mount.z": lambda t: -2 * z2(t), "mount.v": lambda t: -2 * v2(t),
                             "tire.F": lambda t: 553.5 * G + 8000 * np.sin(2 * np.pi * 1.5 * t)},

@@ -186,14 +186,15 @@ def system_file_case(path, duration, parameters=None):
 
 
 def van_friction(path):
-    """Friction for the van's rear leaves where the file has none: Bouc-Wen interleaf friction of
-    LeafEquivalent, 250 N at the wheel once sliding, 1 mm slip (the issue's quick check)."""
+    """Friction for the van's rear leaves where the file has LeafEquivalent corners without it: the
+    interleaf friction element (fmus/interleaf_friction.py), a 250 N band at the leaf over beta = 2 mm
+    (the issue's quick check; the shipped van's SolidAxle has its own fitted band)."""
     from cosim.systems import load_system
 
     system = load_system(path)
     leaves = [n for n, c in system.components.items() if c.model == "LeafEquivalent" and n in ("RL", "RR")]
-    if leaves and not any(system.components[n].parameters.get("friction.F_max", 0) for n in leaves):
-        return {f"{n}.{k}": v for n in leaves for k, v in (("friction.F_max", 250.0), ("friction.slip", 0.001))}
+    if leaves and not any(system.components[n].parameters.get("friction.F_c", 0) for n in leaves):
+        return {f"{n}.{k}": v for n in leaves for k, v in (("friction.F_c", 250.0), ("friction.beta", 0.002))}
     return {}
 
 

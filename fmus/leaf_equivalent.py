@@ -12,9 +12,13 @@ half a cantilever of length l/2; the first is the formula of docs/physics.md).  
 k_wheel = k MR^2 cos^2(angle) (MR = leaf travel / wheel travel, angle between the
 leaf's force line and the wheel travel), times an optional progressive factor
 interpolated linearly in a five-point table over wheel travel (factor 1 at design).
-Bump-stops at the travel limits, a piecewise-linear damper (fmus/damper.py) and an
-optional Bouc-Wen interleaf friction (state friction.z, force friction.F_max z / slip;
-0 N by default).
+Bump-stops at the travel limits, a piecewise-linear damper (fmus/damper.py) and optional
+interleaf friction: the one friction element of the project, fmus/interleaf_friction.py (the
+exponential envelope Fancher et al. measured on truck leaf springs, SAE 800905, UMTRI 1980;
+Bouc-Wen with n = 1, gamma = 0), acting at the leaf as in the LeafSpring corner: driven by the
+leaf's deflection rate MR cos(angle) times the travel rate, its force at the wheel MR cos(angle)
+times the force at the leaf (state friction.F; band friction.F_c, 0 N by default, decay length
+friction.beta, 2 mm by default).
 
 Defaults: the rear longitudinal parabolic leaf corner of the seed 000 van, with
 rear bump-stops at -50/+100 mm (seed 000); the leaf geometry (2 leaves, 70 mm wide,
@@ -25,7 +29,7 @@ import sympy as sp
 
 from cosim import Model
 
-from . import corner, damper
+from . import corner, damper, interleaf_friction
 from .constants import G
 
 TABLE_POINTS = 5
@@ -77,16 +81,11 @@ for i, x in enumerate((-0.1, -0.05, 0.0, 0.05, 0.1), start=1):
     points.append((xi, fi))
 stop_force = corner.stops(model, bump=0.10, rebound=-0.05, stiffness=1e6)
 damper_map = damper.declare(model)
-F_friction = model.parameter("friction.F_max", 0.0, unit="N", min=0.0, max=1e6,
-                             description="interleaf friction force at the wheel once sliding (0: no friction)")
-slip = model.parameter("friction.slip", 0.001, unit="m", min=1e-6, max=1.0,
-                       description="wheel travel over which the friction builds up to F_max (Bouc-Wen)")
+friction_band = interleaf_friction.parameters(model, where="at the leaf")  # 0 N: no friction; beta 2 mm
 d_bw = model.parameter("d_bw", 3000.0, unit="N.s/m", min=0.0, max=1e6,
                        description="linear damping rate at the wheel (the damper.* map adds to it)")
 
 mount_z, mount_v, tire_F, arb_F, hub_z, hub_v = corner.connectors(model, (483.5 + 70.0) * G)
-hysteresis = model.state("friction.z", unit="m", nominal=0.001,
-                         description="Bouc-Wen hysteretic travel of the interleaf friction (|z| <= slip)")
 
 
 def table_integral(x):
@@ -118,7 +117,11 @@ rate = hub_v - mount_v
 spring_F = model.local("spring.F", m_b * G + wheel_rate * (table_integral(travel) - design), unit="N",
                        description="equivalent spring force at the wheel, preload included")
 model.local("spring.rate", wheel_rate * table_factor(travel), unit="N/m", description="wheel rate at the current travel")
-friction = model.local("friction.F", F_friction * hysteresis / slip, unit="N",
+# the leaf deflects MR cos(angle) times the wheel travel (the wheel rate's k MR^2 cos^2 says the same), so
+# the friction is driven by that rate and reaches the wheel through the same lever
+lever = ratio * sp.cos(angle)
+friction_leaf = interleaf_friction.declare_state(model, friction_band, lever * rate, what="the leaf")
+friction = model.local("friction.F_wheel", lever * friction_leaf, unit="N",
                        description="interleaf friction force at the wheel, compression positive")
 stop_F = model.local("stop.F", stop_force(travel), unit="N", description="bump-stop force, compression positive")
 F = model.output("mount.F", spring_F + damper_map(rate, d_bw) + stop_F + friction + arb_F, unit="N",
@@ -126,6 +129,3 @@ F = model.output("mount.F", spring_F + damper_map(rate, d_bw) + stop_F + frictio
 
 model.derivative(hub_z, hub_v)
 model.derivative(hub_v, (tire_F - F) / m_w - G)
-# Bouc-Wen with n = 1, beta = gamma = 1 / (2 slip): loading saturates at z = slip, unloading is elastic
-model.bouc_wen("friction", hysteresis, rate, 1, 1 / (2 * slip), 1 / (2 * slip),
-               description="interleaf friction's hysteretic travel against the travel rate")

@@ -60,7 +60,7 @@ def test_regression_csv_fails_when_physics_changes(paths):
     """The same comparison with the LeafEquivalent friction 5 % higher is far outside its tolerance."""
     ref = _reference()
     start, inputs, outputs = ref.CASES["LeafEquivalent"]
-    ref.CASES["LeafEquivalent"] = ({**start, "friction.F_max": start["friction.F_max"] * 1.05}, inputs, outputs)
+    ref.CASES["LeafEquivalent"] = ({**start, "friction.F_c": start["friction.F_c"] * 1.05}, inputs, outputs)
     try:
         _, data = ref.simulate(paths["LeafEquivalent"], "LeafEquivalent")
     finally:

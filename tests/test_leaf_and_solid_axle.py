@@ -106,6 +106,38 @@ def test_friction_loop_area_grows_as_coulomb_friction_minus_the_rounding(loop_fm
     assert dW == pytest.approx(4 * F_c * (0.017 - beta * (math.tanh(10) - math.tanh(1.5))), rel=1e-6)
 
 
+
+def _driven_corner(path, start, stop_time=2.0, h=1e-3):
+    """A corner FMU alone: its mount moved 20 mm at 2 Hz, a 3 kN tire-force swing at 1.5 Hz."""
+    from fmpy import simulate_fmu
+
+    t = np.arange(0.0, stop_time + h / 2, h)
+    signal = np.zeros(len(t), dtype=[("time", float), ("mount.z", float), ("mount.v", float), ("tire.F", float)])
+    w = 2 * np.pi * 2.0
+    signal["time"], signal["mount.z"], signal["mount.v"] = t, 0.02 * np.sin(w * t), 0.02 * w * np.cos(w * t)
+    signal["tire.F"] = (start["m_b"] + start["m_w"]) * G + 3000 * np.sin(2 * np.pi * 1.5 * t)
+    res = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=stop_time, step_size=h, output_interval=h,
+                       start_values=start, input=signal, output=["mount.F", "travel"])
+    return res["mount.F"], res["travel"]
+
+
+def test_leaf_equivalent_and_leaf_spring_carry_the_one_friction_element(paths, fmu_dir):
+    """LeafEquivalent's friction is fmus/interleaf_friction.py's, at the leaf as in LeafSpring: with the
+    LeafSpring reduced to a plain spring (no leaf mass, no camber, vertical 10 m shackle) both corners on
+    the same drive (motion ratio 0.75, a 300 N band over 2 mm) give the same mount.F within 1 N (the
+    shackle's residual u^2 term is below 0.1 N at these strokes), while the friction itself moves it by
+    over 100 N (LeafEquivalent with the band at 0)."""
+    equivalent = export(fmus.get("LeafEquivalent"), fmu_dir).path
+    common = {"m_b": 483.5, "m_w": 60.0, "d_bw": 3000.0, "leaf.rate": 100e3, "leaf.motion_ratio": 0.75,
+              "friction.F_c": 300.0, "friction.beta": 0.002}
+    F_leaf, travel_leaf = _driven_corner(paths["LeafSpring"], {**common, "leaf.mass": 0.0, "leaf.camber": 0.0,
+                                                               "shackle.angle": 0.0, "shackle.length": 10.0})
+    F_eq, travel_eq = _driven_corner(equivalent, common)
+    F_free, _ = _driven_corner(equivalent, {**common, "friction.F_c": 0.0})
+    assert np.max(np.abs(travel_eq)) > 0.01  # the strokes are many beta long: the band slides
+    assert np.max(np.abs(F_eq - F_leaf)) < 1.0
+    assert np.max(np.abs(F_eq - F_free)) > 100.0
+
 # ----------------------------------------------------------------- the LeafSpring corner
 
 def _design_slopes(camber, span, length, angle):
