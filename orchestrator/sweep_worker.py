@@ -137,11 +137,12 @@ def criteria(keys: list[str], data: np.ndarray) -> dict:
 
 
 def run_point(base: System, job: Job, blobs, point_id: str, overrides: dict, options: dict) -> dict:
-    """One point; never raises, so one bad point cannot stop the sweep."""
+    """One point; never raises, so one bad point cannot stop the sweep. Its ``elapsed_s`` is what a
+    ``point_timeout`` bounds, the first point's imports on a new worker included."""
+    t0 = time.perf_counter()
     from cosim.simulation import algorithms
     from cosim.simulation.simulate import simulate
 
-    t0 = time.perf_counter()
     key = None
     try:
         system = point_system(base, job, blobs, overrides)

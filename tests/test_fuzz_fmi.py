@@ -18,13 +18,19 @@ from cosim import export
 ROOT = Path(__file__).resolve().parents[1]
 FUZZ = ROOT / "bench" / "fuzz_fmi.py"
 EXAMPLES = 15
-TIMEOUT_S = 300
+# The longest campaign measured takes 3.2 s with the interpreter's start (RoadVariableSpeed, ME, FMI
+# 2.0, 15 sequences; every FMU, both kinds and versions, on an idle machine). The fuzzer calls a run
+# a hang, dumping its stack and exiting, after HANG_S per sequence: 300 s for 15 sequences, 160 s
+# for FMI 3.0's 8, above 50 x that; the subprocess timeout only bounds a fuzzer that cannot even
+# do that, so it comes after it.
+HANG_S = 20
 
 
 def fuzz(fmu: Path, kind: str, examples=EXAMPLES, env=None, script=FUZZ):
     """Run the fuzzer ``script``; return (exit code, summary, stderr). A crash or a hang shows in the exit code."""
     proc = subprocess.run([sys.executable, str(script), str(fmu), "--kind", kind, "--examples", str(examples),
-                           "--hang-seconds", "20"], capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
+                           "--hang-seconds", str(HANG_S)], capture_output=True, text=True,
+                          timeout=HANG_S * examples + 300, env=env)
     lines = proc.stdout.strip().splitlines()
     summary = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else None
     return proc.returncode, summary, proc.stderr

@@ -213,7 +213,12 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
 
 
 def measured_point_s(faulty, client, folder) -> float:
-    """The longest of four ordinary points on this machine now, each timed by its worker."""
+    """The longest of four ordinary points on this machine now, each timed by its worker, on workers
+    started just now: a worker's first point imports the simulation and loads the FMU (0.06 to
+    0.08 s against 0.016 s for the next ones; 0.5 s when the binary's first load check runs too,
+    measured on a lightly loaded machine), and in a test that ends a worker a point may run on the
+    one that replaces it."""
+    client.restart(timeout=600)  # a guard: returns when both workers are back
     table = sweep.run_sweep(faulty, plan(n=4, delay=1e-3), folder, client=client, progress=False, chunk=1)
     assert (table["status"] == "ok").all()
     return float(table["elapsed_s"].max())
@@ -223,9 +228,9 @@ def test_a_point_that_hangs_is_stopped_at_the_point_timeout_recorded_failed_and_
                                                                                                     tmp_path, hold,
                                                                                                     caplog):
     # the hung point waits in its FMU's native code, where Python cannot stop it, until the hold
-    # file goes (after the test); the others must finish well inside the timeout: 20 x the
-    # longest ordinary point measured now, at least 1 s
-    timeout = max(1.0, round(20 * measured_point_s(faulty, client, tmp_path / "measure"), 1))
+    # file goes (after the test); the others must finish well inside the timeout: 10 x the
+    # longest ordinary point measured now on new workers (a first point's cost included), at least 1 s
+    timeout = max(1.0, round(10 * measured_point_s(faulty, client, tmp_path / "measure"), 1))
     points = plan(n=4, held=[1], delay=1e-3, options={"point_timeout": timeout})
     hung = points.points[1].id
     with caplog.at_level(logging.WARNING, logger="cosim"):
@@ -297,12 +302,18 @@ def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_
     args = ("sweep", faulty, tmp_path / "sweep.toml", "-o", out, "--workers", "2")
     first = cosim(*args)
     workers, done = set(), 0
-    for line in first.stderr:  # without a terminal, a progress line every 5 s: "...: 9/20 pt (45 %), ..."
-        workers |= {c.pid for c in psutil.Process(first.pid).children(recursive=True)}
-        if " pt (" in line:
-            done = int(line.split(": ")[1].split("/")[0])
-            if done > 0:
-                break
+    # a guard, not a timing: a sweep that never printed a progress line is ended, and the assert below says so
+    guard = threading.Timer(600, os.killpg, (first.pid, signal.SIGKILL))
+    guard.start()
+    try:
+        for line in first.stderr:  # without a terminal, a progress line every 5 s: "...: 9/20 pt (45 %), ..."
+            workers |= {c.pid for c in psutil.Process(first.pid).children(recursive=True)}
+            if " pt (" in line:
+                done = int(line.split(": ")[1].split("/")[0])
+                if done > 0:
+                    break
+    finally:
+        guard.cancel()
     assert 0 < done <= free, f"the progress lines ended at {done} of {n}"
     os.killpg(first.pid, signal.SIGINT)  # Ctrl-C in a terminal: the client and its workers get it
     rest = first.stderr.read()
