@@ -1,6 +1,6 @@
 """What runs keep is one object, passed where it is needed: a Workspace's unpacked FMUs, loaded
-libraries and compiled programs are its own, closing it removes its folders, and the environment
-is read in one place (cosim.settings)."""
+libraries and compiled programs are its own (on disk in its own cache folder), closing it removes
+its temporary folders, and the environment is read in one place (cosim.settings)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 
 from cosim.errors import ExportError
 from cosim.settings import Settings
-from cosim.simulation import fastloop, workspace
+from cosim.simulation import fastloop, unpacked, workspace
 from cosim.simulation.simulate import simulate
-from cosim.simulation.workspace import Workspace
+from cosim.simulation.workspace import PROGRAMS, UNPACKED, Workspace
 from cosim.systems import build, load_system, resolve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,24 +35,42 @@ def test_settings_are_read_from_the_environment_in_one_place(tmp_path):
     assert not Settings.from_environment({"COSIM_SANITIZE": "0"}).sanitize
 
 
-def test_a_run_in_its_own_workspace_keeps_its_state_there_and_close_removes_it(quarter_car, tmp_path):
+def test_a_run_in_its_own_workspace_keeps_its_state_there(quarter_car, tmp_path):
     shared = workspace.default()
     reference = simulate(quarter_car, stop_time=0.05, record=PROBES)
     idle_before = {id(w) for w in shared.wrappers.idle()}
     programs_before = len(shared.programs)
 
-    own = Workspace(shared.settings)
+    cache = tmp_path / "cache"
+    own = Workspace(shared.settings.but(cache_dir=cache), prebuilt={fastloop.LIBRARY: fastloop.library_path(shared)})
     mine = simulate(quarter_car, stop_time=0.05, record=PROBES, workspace=own)
     assert mine.equals(reference)  # bit for bit
     folders = own.unpacked.folders()
-    assert len(folders) == len(set(quarter_car.fmus.values())) and all(Path(f).is_dir() for f in folders)
+    # one folder per archive, in its own cache folder, named by the archive's content
+    assert sorted(folders) == sorted(str(cache / UNPACKED / unpacked.digest(p)) for p in set(quarter_car.fmus.values()))
     assert len(own.wrappers.idle()) == len(quarter_car.fmus)  # every freed instance left its wrapper here
     assert len(own.programs) == 1 and fastloop.LIBRARY in own.libraries
+    assert len(list((cache / PROGRAMS).glob("*.pickle"))) == 1
     # nothing of it went to the process's own workspace
     assert {id(w) for w in shared.wrappers.idle()} == idle_before and len(shared.programs) == programs_before
     assert not set(folders) & set(shared.unpacked.folders())
     own.close()
-    assert not any(Path(f).exists() for f in folders) and not own.wrappers.idle()
+    # the shared folders stay, whole, for the next process
+    assert all(unpacked.intact(Path(f)) for f in folders) and not own.wrappers.idle()
+
+
+def test_without_a_cache_folder_to_write_a_workspace_unpacks_into_temporary_folders_and_removes_them(
+        quarter_car, tmp_path):
+    reference = simulate(quarter_car, stop_time=0.05, record=PROBES)
+    blocked = tmp_path / "a-file"
+    blocked.write_text("not a folder\n")  # as a read-only or full disk: nothing can be made under it
+    own = Workspace(workspace.default().settings.but(cache_dir=blocked),
+                    prebuilt={fastloop.LIBRARY: fastloop.library_path(workspace.default())})
+    assert simulate(quarter_car, stop_time=0.05, record=PROBES, workspace=own).equals(reference)
+    folders = own.unpacked.folders()
+    assert len(folders) == len(set(quarter_car.fmus.values())) and all(Path(f).is_dir() for f in folders)
+    own.close()
+    assert not any(Path(f).exists() for f in folders)
 
 
 def test_a_workspace_without_a_compiler_runs_the_compiled_loop_it_is_given(quarter_car, tmp_path):

@@ -5,11 +5,14 @@ a notebook) should not unpack the same FMU archives, look up the same FMI functi
 the master loop or its programs every time.  A ``Workspace`` holds all of that:
 
 - ``settings``: compiler and cache folders (cosim.settings, the one reader of the environment);
-- ``unpacked``: the folders FMU archives were unpacked into (removed on ``close``);
+- ``unpacked``: the folders FMU archives were unpacked into: shared ones in the cache folder
+  (``<cache>/unpacked/<content hash>``, kept for other processes), temporary ones removed on
+  ``close``; and the archives' content hashes;
 - ``wrappers``: FMPy's wrappers of loaded libraries whose instance was freed;
 - ``libraries``: compiled libraries loaded (the master loop), by name; ``prebuilt``: library
   files to load instead of building them (a sweep worker's, shipped from the client);
-- ``programs``: the compiled loop's programs, by the structure they were compiled for.
+- ``programs``: the compiled loop's programs, by the structure they were compiled for (and
+  on disk, ``<cache>/programs``, for the next process: fastloop/stored.py).
 
 ``Execution.create(..., workspace=...)`` takes one (and its instances and the compiled loop use
 it); without one it is ``default()``, the process's own, made on first use."""
@@ -21,6 +24,9 @@ from collections import OrderedDict
 
 from ..settings import Settings
 from .unpacked import UnpackedFMUs
+
+UNPACKED = "unpacked"  # in the cache folder: archives unpacked, by content hash
+PROGRAMS = "programs"  # in the cache folder: the compiled loop's programs, by key
 
 
 class WrapperPool:
@@ -82,13 +88,13 @@ class Workspace:
     def __init__(self, settings: Settings | None = None, prebuilt: dict | None = None):
         self.settings = settings or Settings.from_environment()
         self.prebuilt = dict(prebuilt or {})
-        self.unpacked = UnpackedFMUs()
+        self.unpacked = UnpackedFMUs(self.settings.cache_dir / UNPACKED)
         self.wrappers = WrapperPool()
         self.libraries: dict[str, object] = {}
         self.programs = Programs()
 
     def close(self) -> None:
-        """Forget what is kept and remove the unpacked folders (no instance may be alive)."""
+        """Forget what is kept and remove the temporary unpacked folders (no instance may be alive)."""
         self.wrappers.clear()
         self.unpacked.close()
 

@@ -8,14 +8,19 @@ compiled loop run the same code and give the same numbers bit for bit, and stop 
 structured error (FMUCallError, FMUTerminated, made by the instance's adapter) where a call
 fails or an FMU ends the simulation.
 
-The library and the programs are kept in the execution's Workspace."""
+The library and the programs are kept in the execution's Workspace, and the programs on disk
+for the next process (stored.py)."""
 
 from __future__ import annotations
 
 import math
-from ctypes import CDLL, CFUNCTYPE, POINTER, Structure, c_bool, c_double, c_int, c_long, c_uint, c_void_p
+import platform
+import sys
+from ctypes import (CDLL, CFUNCTYPE, POINTER, Structure, c_bool, c_double, c_int, c_long, c_uint, c_void_p,
+                    sizeof)
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import fmpy
 import numpy as np
@@ -23,6 +28,8 @@ import numpy as np
 from ...errors import CosimError, FMUCallError, FMUError
 from ...modeling.compiler import compile_library, find_compiler
 from ..instance_base import StepResult
+from ..workspace import PROGRAMS
+from . import stored
 from .program import CALLS, COPY, GET, GET_RATES, SAMPLE, SET, SET_RATES, STEP, Compiled, Op
 from .record import compile_algorithm
 
@@ -225,11 +232,61 @@ def _structure(ex, algorithm, probed) -> tuple:
     return slaves, links, algorithm.settings(), tuple(probed)
 
 
+class Flat(NamedTuple):
+    """The programs as master_loop.c takes them (``_flatten``), with the number of each kind."""
+
+    n_prologue: int
+    n_period: int
+    table: object  # LoopOp array
+    vrs: list
+    parts: list
+    n_slots: int
+    longest: int
+
+    def plain(self) -> tuple:
+        """For the file: the ops' bytes in place of the ctypes array."""
+        return (*self[:2], (len(self.table), bytes(self.table)), *self[3:])
+
+    @classmethod
+    def from_plain(cls, fields) -> "Flat":
+        n_prologue, n_period, (n_ops, data), *rest = fields
+        return cls(n_prologue, n_period, (LoopOp * n_ops).from_buffer_copy(data), *rest)
+
+
+def _flat(compiled: Compiled, slaves) -> Flat:
+    rates = [s.fmu.loop_rate_references if s.fmu.loop_rate_references([]) is not None else None for s in slaves]
+    return Flat(len(compiled.prologue), len(compiled.period), *_flatten(compiled, rates))
+
+
+def _stored_or_recorded(ex, algorithm, probed, structure, ranges) -> Flat | None:
+    """The programs filed on disk for this structure (stored.py), else recorded now and filed."""
+    slaves = list(ex.slaves.values())
+    try:
+        archives = tuple(ex.workspace.unpacked.digest(s.path) for s in slaves)
+    except OSError:  # an archive that cannot be read again: nothing to file the programs by
+        compiled = compile_algorithm(ex, algorithm, probed, dict(ranges))
+        return None if compiled is None else _flat(compiled, slaves)
+    # the path is where this process found the archive; its content is what counts.  The ops go
+    # to the file as bytes: their layout (the machine, the struct) is part of the key
+    structure = (tuple(s[:1] + s[2:] for s in structure[0]), *structure[1:],
+                 (platform.machine(), sys.byteorder, sizeof(LoopOp)))
+    filed = stored.key(structure, ranges, archives, [algorithm, algorithm.extrapolation, *(s.fmu for s in slaves)])
+    folder = ex.workspace.settings.cache_dir / PROGRAMS
+    found = stored.load(folder, filed)
+    if found is not stored.MISSING:
+        return None if found is None else Flat.from_plain(found)
+    compiled = compile_algorithm(ex, algorithm, probed, dict(ranges))
+    flat = None if compiled is None else _flat(compiled, slaves)
+    stored.store(folder, filed, None if flat is None else flat.plain())
+    return flat
+
+
 def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=None):
     """Run ``algorithm`` (prepared) on the execution in C, filling ``data`` (rows x probes, column
     major) in place; None if the compiled loop does not take it (the Python loop runs it then).
     Programs are compiled once per structure and kept in the execution's workspace (a process
-    that runs one system again, a sweep point after point, a study, a benchmark, compiles it once)."""
+    that runs one system again, a sweep point after point, a study, a benchmark, compiles it once)
+    and on disk in its cache folder (a new process of the same system and code records nothing)."""
     slaves = list(ex.slaves.values())
     index = {s.name: i for i, s in enumerate(slaves)}
     probed = sorted({index[pr.component] for pr in probes})
@@ -239,15 +296,15 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
         for v in s.md.modelVariables:
             if v.name in bounds:
                 ranges.setdefault((i, v.valueReference), bounds[v.name])
-    key = (_structure(ex, algorithm, probed), tuple(sorted(ranges.items())))
+    structure, ranges = _structure(ex, algorithm, probed), tuple(sorted(ranges.items()))
+    key = (structure, ranges)
     programs = ex.workspace.programs
     if key not in programs:
-        compiled = compile_algorithm(ex, algorithm, probed, ranges)
-        rates = [s.fmu.loop_rate_references if s.fmu.loop_rate_references([]) is not None else None for s in slaves]
-        programs[key] = (compiled, _flatten(compiled, rates)) if compiled is not None else None
+        programs[key] = _stored_or_recorded(ex, algorithm, probed, structure, ranges)
     if programs[key] is None:
         return None
-    compiled, (table, vrs, parts, n_slots, longest) = programs[key]
+    flat = programs[key]
+    table, vrs, parts, n_slots, longest = flat[2:]
     lib = _library(ex.workspace)
     keep = []  # ctypes arrays must outlive the call
     p = Plan()
@@ -264,7 +321,7 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
     p.ops, p.vrs = table, arr(c_uint, vrs)
     p.v = arr(c_double, [0.0] * n_slots)
     p.ones = arr(c_int, [1] * longest)
-    p.n_prologue, p.n_period = len(compiled.prologue), len(compiled.period)
+    p.n_prologue, p.n_period = flat.n_prologue, flat.n_period
     p.start, p.sample, p.end, p.final, p.final_end = (arr(c_int, [b[j] for b in parts]) for j in range(5))
     # the recorded outputs: one get call per slave and type, straight into the columns of data
     types = {"Real": 0, "Integer": 1, "Boolean": 2}
