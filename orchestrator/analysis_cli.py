@@ -22,8 +22,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.analysis.linear_system import EXCITATIONS
-from cosim.analysis.road_spectrum import COHERENCES
 from cosim.errors import CosimError, SwitchNearWarning
 
 if TYPE_CHECKING:
@@ -324,6 +322,8 @@ def _modes(args):
 
 
 def _bode(args):
+    from cosim.analysis.linear_system import EXCITATIONS
+
     if args.excitation not in EXCITATIONS:
         raise AnalysisInputError(f"--excitation must be one of {', '.join(EXCITATIONS)}")
     vary = _vary(args.vary)
@@ -407,20 +407,21 @@ def _one_line_warnings(fn):
     return wrapped
 
 
-def register(sub):
-    """Add the four commands to the `cosim` sub-command parser."""
+def _road_options(sp):
+    from cosim.analysis.road_spectrum import COHERENCES
 
-    def command(name, fn, help_text):
-        sp = sub.add_parser(name, help=help_text, description=help_text, epilog=f"example: {EXAMPLES[name]}",
-                            allow_abbrev=False)
-        sp.set_defaults(fn=_one_line_warnings(fn))
-        sp.add_argument("system", help="system file (.toml, .ssp or SSD folder)")
-        sp.add_argument("-p", "--parameter", action="append", metavar="COMP.VAR=VALUE",
-                        help="set a parameter (repeatable); COMP.model=NAME swaps a built-in model")
-        return sp
+    road = sp.add_mutually_exclusive_group()
+    road.add_argument("--road-class", help="ISO 8608 class A..H (default: the system's road)")
+    road.add_argument("--gd-n0", type=float, help="G_d(n0) [m^3] at n0 = 0.1 cycle/m")
+    sp.add_argument("--speed", type=float, help="speed [m/s] (default: the system's road)")
+    sp.add_argument("--waviness", type=float, help="waviness w (default: the system's road, else 2)")
+    sp.add_argument("--coherence", choices=list(COHERENCES), help="left/right tracks (default: the system's road)")
+    sp.add_argument("--linearization", default="statistical", choices=["statistical", "tangent"],
+                    help="non-smooth elements (dampers, stops, lift-off, friction) at their equivalent slope "
+                         "on the road (statistical, default) or at their slope at the operating point (tangent)")
 
-    lz = command("linearize", _linearize, "linearize a system about its static equilibrium (or --at T); print "
-                 "the sizes and the method per component, write A, B, C, D with names")
+
+def _linearize_options(lz):
     lz.add_argument("--at", type=float, help="linearize about the state at this time [s] of a run of the system")
     lz.add_argument("--input", action="extend", nargs="+", metavar="COMP.VAR",
                     help="input channels, several after one flag or the flag repeated (default: the road pairs "
@@ -428,26 +429,19 @@ def register(sub):
     lz.add_argument("--output-var", "--var", action="extend", nargs="+", dest="output_var", metavar="COMP.VAR",
                     help="outputs to keep, several after one flag or repeated (default: every Real output)")
     lz.add_argument("-o", "--output", help="matrices file (.npz)")
-    def road_options(sp):
-        road = sp.add_mutually_exclusive_group()
-        road.add_argument("--road-class", help="ISO 8608 class A..H (default: the system's road)")
-        road.add_argument("--gd-n0", type=float, help="G_d(n0) [m^3] at n0 = 0.1 cycle/m")
-        sp.add_argument("--speed", type=float, help="speed [m/s] (default: the system's road)")
-        sp.add_argument("--waviness", type=float, help="waviness w (default: the system's road, else 2)")
-        sp.add_argument("--coherence", choices=list(COHERENCES), help="left/right tracks (default: the system's road)")
-        sp.add_argument("--linearization", default="statistical", choices=["statistical", "tangent"],
-                        help="non-smooth elements (dampers, stops, lift-off, friction) at their equivalent slope "
-                             "on the road (statistical, default) or at their slope at the operating point (tangent)")
 
-    md = command("modes", _modes, "eigenfrequencies (damped, undamped), damping ratios and dominant states; "
-                 "non-smooth elements linearized statistically on the road")
+
+def _modes_options(md):
     md.add_argument("--at", type=float, help="linearize about the state at this time [s] of a run (tangent)")
-    road_options(md)
+    _road_options(md)
     md.add_argument("--json", action="store_true",
                     help="print {modes: [{frequency_hz, damping_ratio, undamped_hz, dominant}], linearization: "
                          "{method, road, iterations, elements}}")
-    bd = command("bode", _bode, "frequency response magnitude and phase from an input to an output, "
-                 "optionally a family over a parameter")
+
+
+def _bode_options(bd):
+    from cosim.analysis.linear_system import EXCITATIONS
+
     bd.add_argument("--input", required=True, metavar="VAR", help="input channel, e.g. road.FL (a road height)")
     bd.add_argument("--output", required=True, dest="output_var", metavar="VAR", help="output, e.g. body.body.a")
     bd.add_argument("--excitation", default="displacement", choices=list(EXCITATIONS),
@@ -458,10 +452,11 @@ def register(sub):
     bd.add_argument("--points", type=int, default=400, help="log-spaced frequencies (default 400)")
     bd.add_argument("-o", "--plot", metavar="FIG.png", help="log-log figure")
     bd.add_argument("--csv", help="magnitude and phase per frequency")
-    road_options(bd)
-    sc = command("spectral", _spectral, "RMS of outputs on an ISO 8608 random road from the frequency response "
-                 "(rear-axle delay and track coherence included); W_k-weighted RMS of accelerations")
-    road_options(sc)
+    _road_options(bd)
+
+
+def _spectral_options(sc):
+    _road_options(sc)
     sc.add_argument("--output", action="extend", nargs="+", dest="output_var", metavar="VAR",
                     help="outputs, several after one flag or the flag repeated (default: what the evaluation "
                     "component watches, else all)")
@@ -469,3 +464,28 @@ def register(sub):
                     help="ISO 2631-1 weighting of the m/s2 outputs (default k, vertical)")
     sc.add_argument("--json", action="store_true",
                     help="print {rms: {output: RMS}, linearization: {method, road, iterations, elements}}")
+
+
+def register(sub):
+    """Add the four commands to the `cosim` sub-command parser (orchestrator.cli.Parser's): their
+    options, whose choices come from cosim.analysis, are added when the command is used."""
+
+    def command(name, fn, help_text, options):
+        def complete(sp):
+            sp.add_argument("system", help="system file (.toml, .ssp or SSD folder)")
+            sp.add_argument("-p", "--parameter", action="append", metavar="COMP.VAR=VALUE",
+                            help="set a parameter (repeatable); COMP.model=NAME swaps a built-in model")
+            options(sp)
+
+        sp = sub.add_parser(name, help=help_text, description=help_text, epilog=f"example: {EXAMPLES[name]}",
+                            allow_abbrev=False, options=complete)
+        sp.set_defaults(fn=_one_line_warnings(fn))
+
+    command("linearize", _linearize, "linearize a system about its static equilibrium (or --at T); print "
+            "the sizes and the method per component, write A, B, C, D with names", _linearize_options)
+    command("modes", _modes, "eigenfrequencies (damped, undamped), damping ratios and dominant states; "
+            "non-smooth elements linearized statistically on the road", _modes_options)
+    command("bode", _bode, "frequency response magnitude and phase from an input to an output, "
+            "optionally a family over a parameter", _bode_options)
+    command("spectral", _spectral, "RMS of outputs on an ISO 8608 random road from the frequency response "
+            "(rear-axle delay and track coherence included); W_k-weighted RMS of accelerations", _spectral_options)

@@ -259,16 +259,67 @@ def _scheduler(args):
                      **{k: Path(v) if v else None for k, v in zip(("tls_ca_file", "tls_cert", "tls_key"), tls)})
 
 
-def build_parser():
+class Parser(argparse.ArgumentParser):
+    """A command's parser whose options are added when it is first used (its arguments parsed or its
+    help shown), by ``options(parser)``: options whose choices or help name what a module defines
+    (the algorithms, the analysis excitations) import it only for the command that needs it, not for
+    every `cosim` start."""
+
+    def __init__(self, *args, options=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._options = options
+
+    def _complete(self):
+        if self._options is not None:
+            options, self._options = self._options, None
+            options(self)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._complete()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self):
+        self._complete()
+        return super().format_usage()
+
+    def format_help(self):
+        self._complete()
+        return super().format_help()
+
+
+def _run_options(r):
     from cosim.systems.spec import ALGORITHMS, EXTRAPOLATIONS
+
+    r.add_argument("system", help="system file")
+    r.add_argument("--start-time", type=float, help="start time [s] (default: the system's experiment)")
+    r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's experiment)")
+    r.add_argument("--step", type=float, help="communication step [s]")
+    r.add_argument("--algorithm", help=f"{', '.join(ALGORITHMS)} (default: the system's experiment)")
+    r.add_argument("--extrapolation", help=f"input rates over a step: {', '.join(EXTRAPOLATIONS)} (default: the "
+                   "system's experiment; unset there, output derivatives when every connected FMU gives them, "
+                   "else past outputs)")
+    r.add_argument("-p", "--parameter", action="append", metavar="COMP.VAR=VALUE",
+                   help="set a parameter (repeatable); COMP.model=NAME swaps a built-in model")
+    r.add_argument("--record", action="extend", nargs="+", metavar="COMP.VAR",
+                   help="signals to keep, several after one flag or the flag repeated (default: all outputs)")
+    r.add_argument("--output-interval", type=float, help="sampling of the results [s] (default: every step)")
+    r.add_argument("--compile", action="store_true",
+                   help="build a missing binary for this platform from the FMU's sources (needs cmake)")
+    r.add_argument("--check-rest", action="store_true",
+                   help="first check that the system starts at rest with its roads made flat; name what moves")
+    r.add_argument("-o", "--output", default="results/run.parquet", help="results file, .parquet or .csv "
+                   "(default results/run.parquet); metadata goes beside it")
+
+
+def build_parser():
+    """Every command and its options; a command's own modules are imported when it runs."""
     # allow_abbrev=False everywhere: a prefix (--stop) must not be taken for an option (--stop-time)
-    p = argparse.ArgumentParser(prog="cosim", description="FMI co-simulation toolkit for vehicle ride studies",
-                                allow_abbrev=False)
+    p = Parser(prog="cosim", description="FMI co-simulation toolkit for vehicle ride studies", allow_abbrev=False)
     sub = p.add_subparsers(dest="command", required=True)
 
-    def command(name, fn, help_text):
+    def command(name, fn, help_text, options=None):
         sp = sub.add_parser(name, help=help_text, description=help_text, epilog=f"example: {EXAMPLES[name]}",
-                            allow_abbrev=False)
+                            allow_abbrev=False, options=options)
         sp.set_defaults(fn=fn)
         return sp
 
@@ -299,26 +350,7 @@ def build_parser():
     s.add_argument("--duration", type=float, default=None,
                    help="simulated time of each random-road run [s] (default: the seed's)")
     s.add_argument("--workers", type=int, default=2, help="Dask workers for the study's sweeps (default 2)")
-    r = command("run", _run, "simulate a system (.toml, .ssp or SSD folder); write results and metadata")
-    r.add_argument("system", help="system file")
-    r.add_argument("--start-time", type=float, help="start time [s] (default: the system's experiment)")
-    r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's experiment)")
-    r.add_argument("--step", type=float, help="communication step [s]")
-    r.add_argument("--algorithm", help=f"{', '.join(ALGORITHMS)} (default: the system's experiment)")
-    r.add_argument("--extrapolation", help=f"input rates over a step: {', '.join(EXTRAPOLATIONS)} (default: the "
-                   "system's experiment; unset there, output derivatives when every connected FMU gives them, "
-                   "else past outputs)")
-    r.add_argument("-p", "--parameter", action="append", metavar="COMP.VAR=VALUE",
-                   help="set a parameter (repeatable); COMP.model=NAME swaps a built-in model")
-    r.add_argument("--record", action="extend", nargs="+", metavar="COMP.VAR",
-                   help="signals to keep, several after one flag or the flag repeated (default: all outputs)")
-    r.add_argument("--output-interval", type=float, help="sampling of the results [s] (default: every step)")
-    r.add_argument("--compile", action="store_true",
-                   help="build a missing binary for this platform from the FMU's sources (needs cmake)")
-    r.add_argument("--check-rest", action="store_true",
-                   help="first check that the system starts at rest with its roads made flat; name what moves")
-    r.add_argument("-o", "--output", default="results/run.parquet", help="results file, .parquet or .csv "
-                   "(default results/run.parquet); metadata goes beside it")
+    command("run", _run, "simulate a system (.toml, .ssp or SSD folder); write results and metadata", _run_options)
     w = command("sweep", _sweep, "run a parameter sweep on Dask; exit 3 if some points failed")
     w.add_argument("system", help="system file")
     w.add_argument("sweep", help="sweep file (TOML: [sweep], [parameters], [variants.NAME])")

@@ -11,12 +11,14 @@ import platform
 import subprocess
 import sys
 import time
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 from cosim.systems.toml_file import to_dict, write_toml
 
-PACKAGES = ("cosim-ride", "fmpy", "numpy", "scipy", "pandas", "pyarrow", "sympy", "dask", "distributed", "matplotlib")
+# the distributions whose versions a result records, each by the module it provides
+PACKAGES = {"cosim-ride": "cosim", "fmpy": "fmpy", "numpy": "numpy", "scipy": "scipy", "pandas": "pandas",
+            "pyarrow": "pyarrow", "sympy": "sympy", "dask": "dask", "distributed": "distributed",
+            "matplotlib": "matplotlib"}
 
 
 def sha256_of(path: Path) -> str:
@@ -34,21 +36,23 @@ def system_hash(system) -> str:
 
 
 def versions() -> dict:
+    """Python's version, cosim's and that of each library of PACKAGES the results were made with
+    (those this process has imported: their ``__version__`` is the code that ran; looking up the
+    installed distributions cost a one-step run 0.04 s), and the git commit of the checkout with
+    whether it has uncommitted changes."""
     out = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            pass
-    try:
-        root = Path(__file__).resolve().parent.parent
-        git = ["git", "-C", str(root)]
-        out["git"] = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True,
-                                    timeout=5).stdout.strip() or None
+    for name, module in PACKAGES.items():
+        version = getattr(sys.modules.get(module), "__version__", None)
+        if version:
+            out[name] = version
+    try:  # one git process gives both the commit and the changed files
+        status = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent.parent), "status",
+                                 "--porcelain=v2", "--branch", "--untracked-files=no"], capture_output=True,
+                                text=True, timeout=5).stdout.splitlines()
+        head = next((line.split()[2] for line in status if line.startswith("# branch.oid ")), None)
+        out["git"] = head if head != "(initial)" else None
         if out["git"]:  # uncommitted changes mean the commit alone does not reproduce the result
-            status = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                                    text=True, timeout=5).stdout
-            out["git_dirty"] = bool(status.strip())
+            out["git_dirty"] = any(not line.startswith("#") for line in status)
     except (OSError, subprocess.SubprocessError):
         pass
     return out

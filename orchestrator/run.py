@@ -78,14 +78,15 @@ def run(system: System | str | Path, *, overrides=None, start_time=None, stop_ti
             frame = record_run(resolved, record=record, progress=bar.fraction)
         except SimulationStopped as exc:  # an FMU failed: the rows before it are results all the same
             stopped, frame = exc, exc.results
-    meta = metadata.describe(system, resolved, source=source, overrides=overrides,
-                             options={"record": record}, elapsed=time.perf_counter() - t0)
+    elapsed = time.perf_counter() - t0
+    path = write_results(frame, output) if output is not None and len(frame) else None
+    # described after the results are written: the versions are those of the libraries that wrote them too
+    meta = metadata.describe(system, resolved, source=source, overrides=overrides, options={"record": record},
+                             elapsed=elapsed)
     ended_by = frame.ended_by if isinstance(frame, Recorded) else None
     if stopped is not None or ended_by:
         meta["stopped"] = str(stopped) if stopped is not None else ended_by
-    path = None
-    if output is not None and len(frame):
-        path = write_results(frame, output)
+    if path is not None:
         metadata.write(path, meta, system)
     if stopped is not None:
         raise stopped

@@ -45,6 +45,30 @@ def test_run_writes_results_and_the_metadata_to_reproduce_them(run_dir):
     assert "run" in meta["command"] and meta["experiment"]["stop_time"] == 1.0
 
 
+def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(run_dir):
+    """The versions are those of the modules the run imported (the Parquet writer's too, pyarrow),
+    none of a library it did not use; the commit and the uncommitted-changes flag are git's."""
+    import fmpy
+    import numpy
+    import pyarrow
+
+    from cosim import __version__
+
+    out, _ = run_dir
+    versions = json.loads((out / "r.meta.json").read_text())["versions"]
+    assert {k: versions[k] for k in ("cosim-ride", "fmpy", "numpy", "pyarrow")} == {
+        "cosim-ride": __version__, "fmpy": fmpy.__version__, "numpy": numpy.__version__,
+        "pyarrow": pyarrow.__version__}
+    assert not {"pandas", "scipy", "sympy", "dask", "matplotlib"} & set(versions), versions
+    git = ["git", "-C", str(ROOT)]
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    assert versions.get("git") == head
+    if head:
+        changed = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                                 text=True).stdout.strip()
+        assert versions["git_dirty"] == bool(changed)
+
+
 def test_the_written_system_reruns_to_the_same_results(run_dir, tmp_path):
     out, _ = run_dir
     res = cosim("run", out / "r.system.toml", "-o", tmp_path / "again.csv")

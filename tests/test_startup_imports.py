@@ -1,8 +1,9 @@
 """`cosim run` imports what the command uses (issue 29): a time-domain run of a system whose every
 component is an FMU file loads no pandas (nor pyarrow's compute layer under it), no scipy or sympy,
-no Dask, and neither the model registry (its entry-point scan) nor the exporter. The run is made in
-a fresh interpreter, since this one has imported everything the other tests needed; what it costs
-is bench/startup.py's to measure."""
+no Dask, neither the model registry (its entry-point scan) nor the exporter, no installed
+distribution's metadata (importlib.metadata) and not the frequency-domain layer (cosim.analysis,
+whose commands share the parser). The run is made in a fresh interpreter, since this one has
+imported everything the other tests needed; what it costs is bench/startup.py's to measure."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from cosim.systems.ssp import write_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 NOT_NEEDED = ("pandas", "pyarrow.compute", "scipy", "sympy", "dask", "distributed", "matplotlib",
-              "cosim.modeling.registry", "cosim.modeling.exporter")
+              "cosim.modeling.registry", "cosim.modeling.exporter", "importlib.metadata", "cosim.analysis")
 CHILD = """
 import json, sys
 from orchestrator import cli
