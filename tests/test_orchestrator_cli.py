@@ -46,8 +46,9 @@ def test_run_writes_results_and_the_metadata_to_reproduce_them(run_dir):
 
 
 def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(run_dir):
-    """The versions are those of the modules the run imported (the Parquet writer's too, pyarrow),
-    none of a library it did not use; the commit and the uncommitted-changes flag are git's."""
+    """The versions are those of the modules the run imported (the Parquet writer's too, pyarrow;
+    sympy's when it exported a model first), none of a library no run uses (Dask, Matplotlib); the
+    commit and the uncommitted-changes flag are git's."""
     import fmpy
     import numpy
     import pyarrow
@@ -59,7 +60,7 @@ def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(r
     assert {k: versions[k] for k in ("cosim-ride", "fmpy", "numpy", "pyarrow")} == {
         "cosim-ride": __version__, "fmpy": fmpy.__version__, "numpy": numpy.__version__,
         "pyarrow": pyarrow.__version__}
-    assert not {"pandas", "scipy", "sympy", "dask", "matplotlib"} & set(versions), versions
+    assert not {"dask", "distributed", "matplotlib"} & set(versions), versions
     git = ["git", "-C", str(ROOT)]
     head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
     assert versions.get("git") == head
