@@ -109,3 +109,21 @@ def test_the_required_functions_are_the_standards_headers():
     fmi3 = required_functions("3.0")
     assert "fmi3DoStep" in fmi3["CS"] and "fmi3InstantiateCoSimulation" in fmi3["CS"]
     assert "fmi3InstantiateCoSimulation" not in fmi3["common"]
+
+
+def test_an_archive_that_passed_is_known_by_its_content_without_reading_its_binary(tmp_path, faulty, monkeypatch):
+    """Given the archive's sha256 (the unpacked folders are named by it), a new process finds the
+    archive's stamp and neither unzips its binary nor starts a child; a changed archive is checked."""
+    from cosim.simulation import load_check, unpacked
+
+    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+    load_check._passed.clear()  # as in a new process
+    load_check.check(faulty, archive=unpacked.digest(faulty))
+    load_check._passed.clear()
+    with monkeypatch.context() as m:
+        m.setattr(load_check.zipfile, "ZipFile", lambda *_: pytest.fail("the binary was read again"))
+        m.setattr(load_check, "_probe", lambda path: pytest.fail("checked again in a child"))
+        load_check.check(faulty, archive=unpacked.digest(faulty))
+    damaged = _damaged("truncated binary", tmp_path, faulty)
+    with pytest.raises(load_check.FMUError, match="truncated"):
+        load_check.check(damaged, archive=unpacked.digest(damaged))

@@ -93,13 +93,25 @@ def binaries(zf: zipfile.ZipFile, md) -> dict[str, str]:
     return found
 
 
-def check(path, md=None) -> None:
+def _archive_stamp(archive: str) -> Path:
+    """The stamp of an archive that passed, by the sha256 of its bytes (``archive``): found
+    without reading its binaries again (11 FMUs: 15 ms of every `cosim run` of the vehicle)."""
+    return cache_dir() / f"archive-{hashlib.sha256(f'{CHECK_VERSION} {archive}'.encode()).hexdigest()[:32]}.ok"
+
+
+def check(path, md=None, archive: str | None = None) -> None:
     """Raise FMUError (one line: the FMU, the file, the cause) unless the FMU's binaries for this
-    machine load, export the standard's functions and instantiate in a child process."""
+    machine load, export the standard's functions and instantiate in a child process.
+    ``archive``: the sha256 of the archive's bytes, if the caller has it (an archive that passed
+    is then known by it)."""
     path = os.path.realpath(str(path))
     stat = os.stat(path)
     key = (path, stat.st_mtime_ns, stat.st_size)
     if key in _passed:
+        return
+    if archive is not None and _archive_stamp(archive).exists():
+        with _lock:
+            _passed.add(key)
         return
     if md is None:
         from fmpy import read_model_description
@@ -121,12 +133,22 @@ def check(path, md=None) -> None:
         cause = _probe(path)
         if cause is not None:
             raise _error(path, cause)
+        _stamp(stamp, path)
+    if archive is not None:
+        _stamp(_archive_stamp(archive), path)
+    with _lock:
+        _passed.add(key)
+
+
+def _stamp(stamp: Path, path: str) -> None:
+    """Write the stamp atomically; a cache folder that cannot be written only costs a new check."""
+    try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
         part = stamp.with_suffix(f".{os.getpid()}.part")
         part.write_text(path + "\n")
         part.replace(stamp)
-    with _lock:
-        _passed.add(key)
+    except OSError:
+        pass
 
 
 def _error(path: str, cause: str) -> FMUError:

@@ -176,7 +176,11 @@ class UnpackedFMUs:
     def for_instance(self, path, md) -> tuple[str, bool]:
         """(folder, owned): the shared folder, or a private one the instance removes when freed.
         The binary is first loaded in a child process, once per binary (load_check)."""
-        load_check.check(path, md)
+        try:
+            content = self.digest(path)
+        except OSError:
+            content = None  # unreadable: the check says so, in one line
+        load_check.check(path, md, archive=content)
         if once_per_process(md):
             return private(path), True
         return self.shared(path), False
