@@ -12,7 +12,6 @@ bookkeeping per point (writing and counting finished points), and the overhead p
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 import tempfile
 import threading
@@ -22,9 +21,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import psutil  # noqa: E402  (a dependency of dask.distributed)
-from dask.distributed import Client, LocalCluster  # noqa: E402
+from dask.distributed import Client  # noqa: E402
 
 from orchestrator import sweep_store  # noqa: E402
+from orchestrator.cluster import local_cluster  # noqa: E402
 from orchestrator.sweep import run_sweep  # noqa: E402
 from orchestrator.sweep_file import expand  # noqa: E402
 
@@ -68,8 +68,7 @@ def main(points=10_000, duration=0.1):
           "client bookkeeping per point [ms] | client RSS before / peak [MB] | parts |")
     print("|---|---|---|---|---|---|---|---|")
     for workers in args.workers:
-        with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None, host="127.0.0.1",
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with local_cluster(workers) as cluster, Client(cluster) as client:
             with tempfile.TemporaryDirectory() as tmp:  # warm-up: each worker loads FMPy and the FMUs once
                 run_sweep(system, plan(4 * workers, args.duration), tmp, client=client, progress=False)
             with tempfile.TemporaryDirectory() as tmp:

@@ -77,6 +77,24 @@ class Scheduler:
                         tls_client_key=str(self.tls_key), require_encryption=True)
 
 
+HOST = "127.0.0.1"  # a local cluster listens on this machine only
+
+
+def local_cluster(workers: int, **options) -> LocalCluster:  # noqa: F821
+    """A LocalCluster of ``workers`` single-thread processes on 127.0.0.1 with no dashboard.
+
+    Dask's scheduler always runs an HTTP server (health, Prometheus metrics, JSON info; the
+    dashboard's pages too when bokeh is there and the dashboard is on). ``dashboard_address=None``
+    turns the dashboard off but leaves that server on port 8787, where clusters started side by
+    side compete for it and warn; here it listens on a port the system picks. ``options`` go to
+    LocalCluster (``silence_logs``, ``processes``)."""
+    from dask.distributed import LocalCluster
+
+    options = {"threads_per_worker": 1, "processes": True, "silence_logs": logging.ERROR, **options}
+    return LocalCluster(n_workers=workers, host=HOST, dashboard_address=None,
+                        scheduler_kwargs={"dashboard_address": f"{HOST}:0"}, **options)
+
+
 def connect(scheduler: Scheduler) -> "Client":  # noqa: F821
     """A client of the running scheduler, with a worker joined; ClusterError naming the address
     and the cause otherwise."""

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import logging
 import sys
 import time
 from collections import deque
@@ -25,7 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import metadata, shipping, study_check, sweep_faults, sweep_store
-from .cluster import Scheduler, connect, wait_for_workers
+from .cluster import Scheduler, connect, local_cluster, wait_for_workers
 from .progress import Bar
 from .run import prepare
 from .sweep_file import Sweep
@@ -50,15 +49,14 @@ def start_client(scheduler=None, workers=2):
     """A client of ``scheduler`` (an address or an orchestrator.cluster.Scheduler: address or
     scheduler file, TLS), else of a new local cluster; (client, cluster)."""
     import dask
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         return connect(Scheduler.of(scheduler)), None
     # the client runs a point again once when its worker died (orchestrator.sweep_faults); the
     # scheduler's own retries would let one segfaulting point kill several workers first
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               host="127.0.0.1", silence_logs=logging.ERROR)
+        cluster = local_cluster(workers)
     client = Client(cluster)
     client.register_plugin(sweep_faults.IgnoreInterrupt())
     return client, cluster

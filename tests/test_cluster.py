@@ -74,7 +74,10 @@ def cluster(tmp_path_factory):
     procs = []
     try:
         (root / "scheduler").mkdir()
+        # --no-dashboard leaves Dask's HTTP server on, at 0.0.0.0:8787 (a worker's at 0.0.0.0, any
+        # port): --dashboard-address puts it on 127.0.0.1, at a port the system picks
         procs.append(_start(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                             "--dashboard-address", "127.0.0.1:0",
                              "--scheduler-file", str(root / "scheduler" / "scheduler.json")],
                             root / "scheduler", root / "scheduler.log"))
         file = root / "scheduler" / "scheduler.json"
@@ -87,7 +90,8 @@ def cluster(tmp_path_factory):
             folder = root / f"worker{k}"
             folder.mkdir()
             procs.append(_start(["dask", "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                                 "--nworkers", "1", "--no-dashboard", "--local-directory", str(folder / "tmp")],
+                                 "--nworkers", "1", "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                                 "--local-directory", str(folder / "tmp")],
                                 folder, root / f"worker{k}.log"))
         from dask.distributed import Client
 

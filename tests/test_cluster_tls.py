@@ -77,8 +77,9 @@ def _scheduler(root: Path, tls: dict, procs: list) -> Path:
     """A TLS scheduler on 127.0.0.1; its scheduler file once it is up."""
     file = root / "scheduler.json"
     procs.append(_start(["dask", "scheduler", "--protocol", "tls", "--host", "127.0.0.1", "--port", "0",
-                         "--no-dashboard", "--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key",
-                         tls["key"], "--scheduler-file", file], root / "scheduler"))
+                         "--no-dashboard", "--dashboard-address", "127.0.0.1:0",  # as in test_cluster.py
+                         "--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"],
+                         "--scheduler-file", file], root / "scheduler"))
     deadline = time.monotonic() + 600  # a guard: the file is the scheduler saying it is up
     while not file.is_file():
         assert procs[-1].poll() is None and time.monotonic() < deadline, (root / "scheduler" / "log").read_text()
@@ -94,8 +95,9 @@ def tls_cluster(tmp_path_factory):
     try:
         file = _scheduler(root, tls, procs)
         procs.append(_start(["dask", "worker", "--scheduler-file", file, "--nthreads", "1", "--nworkers", "1",
-                             "--no-dashboard", "--host", "127.0.0.1", "--tls-ca-file", tls["ca"], "--tls-cert",
-                             tls["cert"], "--tls-key", tls["key"]], root / "worker"))
+                             "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--host", "127.0.0.1",
+                             "--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"]],
+                            root / "worker"))
         from distributed import Client
         from distributed.security import Security
 

@@ -6,7 +6,6 @@ resumes without simulating; the penalty is what the docs say; bad files are name
 from __future__ import annotations
 
 import io
-import logging
 import tomllib
 
 import pandas as pd
@@ -14,6 +13,7 @@ import pytest
 from test_orchestrator_cli import ROOT, cosim
 
 from orchestrator import optimize, optimize_file, sweep_store
+from orchestrator.cluster import local_cluster
 from orchestrator.study_check import StudyCheckError
 
 SYSTEM = ROOT / "systems" / "lev_quarter.toml"
@@ -27,10 +27,9 @@ def problem(**head):
 
 @pytest.fixture(scope="module")
 def client():
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None, host="127.0.0.1",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+    with local_cluster(2) as cluster, Client(cluster) as c:
         yield c
 
 

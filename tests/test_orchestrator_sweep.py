@@ -15,6 +15,7 @@ import pytest
 from test_orchestrator_cli import ROOT, cosim
 
 from orchestrator import progress, run, sweep, sweep_file, sweep_store
+from orchestrator.cluster import local_cluster
 
 SWEEP = """
 [sweep]
@@ -85,12 +86,11 @@ RESUME = {"sweep": {"mode": "list", "stop_time": 0.2, "record": ["body.body.a"]}
 
 def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path):
     """A client that died after writing two parts of two points: the rerun computes the last two only."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     plan = sweep_file.expand(RESUME)
     system = ROOT / "systems" / "lev_quarter.toml"
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None, host="127.0.0.1") as cluster, \
-            Client(cluster) as client:
+    with local_cluster(1) as cluster, Client(cluster) as client:
         whole = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2,
                                 flush_points=2, flush_seconds=math.inf)
         written = sweep_store.parts(tmp_path / "a", "points")

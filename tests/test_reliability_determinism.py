@@ -3,7 +3,6 @@ sweeps on one or two workers (whose points match a run in this process)."""
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from cosim.systems import build, load_system, resolve
 from orchestrator import overrides as _overrides
 from orchestrator import run as _run
 from orchestrator import sweep_file
+from orchestrator.cluster import local_cluster
 from orchestrator.sweep import run_sweep
 from orchestrator.sweep_store import point_frame
 
@@ -63,15 +63,14 @@ record = ["body.body.a", "tire.tire.F"]
 
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     folder = tmp_path_factory.mktemp("determinism")
     (folder / "sweep.toml").write_text(SWEEP)
     plan = sweep_file.read(folder / "sweep.toml")
     out = {}
     for workers in (1, 2):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        cluster = local_cluster(workers)
         try:
             with Client(cluster) as client:
                 run_sweep(LEV, plan, folder / f"w{workers}", client=client, progress=False)

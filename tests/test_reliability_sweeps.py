@@ -29,6 +29,7 @@ from fault_fmu import build, hold_file, system_file
 
 from cosim.errors import ResultFileError
 from orchestrator import sweep, sweep_file, sweep_store
+from orchestrator.cluster import local_cluster
 from orchestrator.sweep_faults import TOPIC
 from orchestrator.sweep_file import SweepFileError
 
@@ -167,13 +168,12 @@ def test_on_a_scheduler_that_retries_by_itself_the_crashing_point_still_ends_fai
     """An external scheduler keeps its own ``allowed-failures`` (Dask's default, 3): the client's
     count comes on top, and the sweep still ends with every other point done once."""
     import dask
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     points = plan(aborts=[3], delay=0.002)
     crasher = points.points[3].id
     with dask.config.set({"distributed.scheduler.allowed-failures": 3}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None, host="127.0.0.1",
-                         silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
+            local_cluster(2, silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         table = sweep.run_sweep(faulty, points, tmp_path, client=client, progress=False, chunk=4)
         crashed = runs(client, crasher)
     assert sorted(pd.read_csv(tmp_path / "criteria.csv")["point"]) == sorted(p.id for p in points.points)
