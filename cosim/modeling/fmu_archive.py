@@ -3,14 +3,40 @@ was built, written and read in one place."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import threading
 import zipfile
 from pathlib import Path
 
 import fmpy
 
 RECORD = "resources/cosim.json"
+
+_digests: dict[tuple, str] = {}  # (real path, mtime, size) -> sha256, for this process
+_digests_lock = threading.Lock()
+
+
+def content_digest(path: str | os.PathLike) -> str:
+    """The sha256 of the archive's bytes: what the caches made from an archive (its unpacked
+    folder, its model description, the compiled loop's programs) are keyed by, so the same
+    archive anywhere on disk shares them and a changed one never reads the other's.  Computed
+    once per version (modification time, size) of a file in a process."""
+    real = os.path.realpath(os.fspath(path))
+    stat = os.stat(real)
+    key = (real, stat.st_mtime_ns, stat.st_size)
+    with _digests_lock:
+        known = _digests.get(key)
+    if known is None:
+        h = hashlib.sha256()
+        with open(real, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        known = h.hexdigest()
+        with _digests_lock:
+            _digests[key] = known
+    return known
 
 
 def platform_folder(fmi_version) -> str:

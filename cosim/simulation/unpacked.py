@@ -19,7 +19,6 @@ process: the next instance of the archive gets a fresh temporary copy (``forget`
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import tempfile
@@ -29,6 +28,7 @@ from pathlib import Path
 
 from fmpy import extract
 
+from ..modeling.fmu_archive import content_digest
 from . import load_check
 
 MANIFEST = ".cosim-unpacked"  # "<size> <mtime> <relative path>" of each file unpacked, written before the rename
@@ -54,12 +54,8 @@ def once_per_process(md) -> bool:
 
 
 def digest(path) -> str:
-    """The sha256 of the archive's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    """The sha256 of the archive's bytes (fmu_archive.content_digest)."""
+    return content_digest(path)
 
 
 def _files(folder: Path) -> list[str]:
@@ -129,7 +125,6 @@ class UnpackedFMUs:
         self.root = None if root is None else Path(root)
         self._folders: dict[tuple, str] = {}
         self._owned: set[str] = set()  # temporary folders, removed on close
-        self._digests: dict[tuple, str] = {}
         self._lock = threading.Lock()
         self._finalizer = weakref.finalize(self, _remove_all, self._folders, self._owned, self._lock)
 
@@ -141,14 +136,7 @@ class UnpackedFMUs:
 
     def digest(self, path) -> str:
         """The sha256 of the archive's bytes, computed once per archive version in this process."""
-        key = self._stat_key(path)
-        with self._lock:
-            known = self._digests.get(key)
-        if known is None:
-            known = digest(key[0])
-            with self._lock:
-                self._digests[key] = known
-        return known
+        return content_digest(path)
 
     def shared(self, path) -> str:
         """The folder ``path`` is unpacked in (unpacking it the first time); a changed archive

@@ -9,11 +9,10 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmpy import read_model_description
-
 from .. import units
 from ..errors import CosimError
 from ..modeling.fmu_archive import binary_name, platform_folder
+from .descriptions import read as read_description
 from .interface import interface_element
 from .variables import INTEGER_RANGES, element_names, flat_index, group, parse_element, clock_refusal, shape
 from .variables import fmi_type as exact_type
@@ -159,7 +158,7 @@ def _check_fmu(system: System, comp: ComponentSpec, path: Path):
     if not zipfile.is_zipfile(path):
         raise system.error(f"component '{comp.name}': '{path}' is not an FMU (not a zip archive)")
     try:
-        md = read_model_description(str(path))
+        md = read_description(path)
     except Exception as exc:
         raise system.error(f"component '{comp.name}': '{path}' is not an FMU: {exc}") from None
     if clock_refusal(md):
