@@ -2,15 +2,13 @@
 
 The exchange's fast path moves scalar Float64 (and FMI 2.0's four types) values; a port of
 another FMI 3.0 type, or an array element, goes through here: ``read`` gets the variable with
-its own call (fmi3GetFloat32, fmi3GetUInt8, ..., all its elements at once) and picks the
-element, ``write`` sets it (an element: the array read back, the element replaced, the array
-set again).  ``Converted`` is the link's conversion between numeric types (variables.converter),
+its own call (fmi3GetFloat32, fmi3GetUInt8, ..., all its elements at once: the instance's
+``get_values``, its adapter's VALUE_CALLS naming the call of each type) and picks the element,
+``write`` sets it (an element: the array read back, the element replaced, the array set again).  ``Converted`` is the link's conversion between numeric types (variables.converter),
 ``configure`` sets structural parameters in configuration mode, before the arrays they size
 exist."""
 
 from __future__ import annotations
-
-from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUError
 from ..systems.variables import converter
@@ -24,28 +22,13 @@ def is_plain(port, fmi_version: str) -> bool:
             and port.fmi_type in PLAIN["2" if fmi_version.startswith("2") else "3"])
 
 
-def _method(instance, kind, fmi_type):
-    if instance.fmi_version.startswith("2"):
-        return kind + {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}[fmi_type]
-    return kind + fmi_type
-
-
-def _call(instance, method, *args, **kwargs):
-    try:
-        return getattr(instance.fmu, method)(*args, **kwargs)
-    except FMICallException as exc:
-        raise instance.call_error(instance.function_name(method), exc.status) from None
-
-
 def read_all(instance, fmi_type: str, vr: int, size: int) -> list:
     """Every element of variable ``vr`` (``size`` of them) by its type's own call."""
-    if instance.fmi_version.startswith("2"):
-        return list(_call(instance, _method(instance, "get", fmi_type), [vr]))
-    return list(_call(instance, _method(instance, "get", fmi_type), [vr], nValues=size))
+    return list(instance.get_values(fmi_type, [vr], size))
 
 
 def write_all(instance, fmi_type: str, vr: int, values) -> None:
-    _call(instance, _method(instance, "set", fmi_type), [vr], list(values))
+    instance.set_values(fmi_type, [vr], list(values))
 
 
 def read(instance, port):
@@ -101,9 +84,9 @@ def configure(instance, structural: dict, tolerance, start_time):
     if not structural:
         return
     variables = {v.name: v for v in instance.md.modelVariables}
-    _call(instance, "reset")
-    _call(instance, "enterConfigurationMode")
+    instance._call("reset")
+    instance._call("enterConfigurationMode")
     for name, value in structural.items():
         set_parameter(instance, variables[name], value, ())
-    _call(instance, "exitConfigurationMode")
+    instance._call("exitConfigurationMode")
     instance._enter_initialization(tolerance, start_time)
