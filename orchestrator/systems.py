@@ -129,7 +129,8 @@ SHIPPED = {  # file stem in systems/ -> (builder, the comment at the top of the 
                                  "corner, on ISO 8608\nclass D at 70 km/h, with EvaluationVehicle "
                                  "(docs/studies/seed_002_lev.md)."),
     "van_vehicle": (van_vehicle, "Seed 000's van on its leaf springs: front transverse single leaf on each lower arm "
-                                 "(LeafSpring),\nrear solid axle on parabolic leaves with shackles and interleaf "
+                                 "(LeafSpring),\nits roll coupling of the two front wheels as front_arb (AntiRollBar, "
+                                 "rate given: fmus.vehicles.van.front_leaf_roll_rate),\nrear solid axle on parabolic leaves with shackles and interleaf "
                                  "friction (SolidAxle), on ISO 8608 class A\nat 60 km/h, with EvaluationVehicle "
                                  "(docs/studies/seed_000_van.md)."),
     "van_vehicle_coil": (van_vehicle_coil, "Seed 000's van with every leaf replaced by its equivalent coil spring "

@@ -1,11 +1,13 @@
 """Leaf springs as they are and solid axles (issue 24): the interleaf friction element's loop against
 its closed forms, the LeafSpring corner's rate against the shackle's hand formula, the SolidAxle
 under a VehicleBody against hand-written mass, damping and stiffness matrices, both at rest on a
-flat road, their parameter ranges, and `cosim leaf van-front` against a hand calculation."""
+flat road, their parameter ranges, `cosim leaf van-front` against a hand calculation, LeafEquivalent's
+friction as LeafSpring's, and the van's front transverse leaf in roll against the hand rates and the beam."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +21,7 @@ from cosim.analysis import linearize
 from cosim.analysis.modes import modes
 from cosim.errors import FMUError
 from fmus.errors import ParameterError
-from cosim.systems import build, resolve
+from cosim.systems import build, load_system, resolve
 from fmus import interleaf_friction, leaf_spring
 from fmus.constants import G
 from fmus.vehicles import modal, van
@@ -423,3 +425,43 @@ def test_transverse_leaf_roll_coupling_is_mount_spacing_over_span(span, spacing)
     assert bounce == pytest.approx(a**2 * spacing / 2 + a**3 / 3, rel=1e-9)
     with pytest.raises(ParameterError, match="mount spacing"):
         leaf_spring.transverse_coupling(span, span)
+
+
+def test_van_front_transverse_leaf_rolls_as_the_beam_with_the_hand_rates(paths, fmu_dir):
+    """The shipped leaf van's front (systems/van_vehicle.toml: FL, FR LeafSpring corners and front_arb, the
+    leaf's roll coupling) against the hand calculation and the beam: leaf 136.6616 N/mm at its end, motion
+    ratio 0.75, so 76.872 N/mm per wheel in bounce; span 2 (0.85 - 0.40 + 0.30) = 1.50 m, mounts 0.50 m
+    apart (assumed), coupling 0.50 / 1.50 x 76.872 = 25.624 N/mm on the travel difference, 74.05 kN m/rad
+    of roll stiffness at the 1.70 m track; per wheel in roll (1 + 2 x 0.5/1.5) x 76.872 = 128.12 N/mm,
+    the beam finite elements' roll / bounce ratio of that leaf.  Measured on the FMUs' forces at +-1 mm of
+    wheel travel (the flat front leaf's residual shackle term is below 1e-6 of that), within 1e-5."""
+    system = load_system(Path(__file__).resolve().parent.parent / "systems" / "van_vehicle.toml")
+    front = ("FL", "FR", "front_arb")
+    params = {f"{c}.{k}": v for c in front for k, v in system.components[c].parameters.items()}
+    links = [(c.start, c.end) for c in system.connections
+             if c.start.split(".")[0] in front and c.end.split(".")[0] in front]
+    inputs = [f"{c}.{v}" for c in ("FL", "FR") for v in ("mount.z", "mount.v", "tire.F")]
+    models = {c: system.components[c].model for c in front}
+    arb_path = export(fmus.get("AntiRollBar"), fmu_dir).path
+    corners = MESystem({**paths, "AntiRollBar": arb_path}, models, links, params, inputs)
+    hub = [corners.state_names.index(f"{c}.hub.z") for c in ("FL", "FR")]
+
+    def forces(left, right):
+        x = np.zeros(corners.size)
+        x[hub[0]], x[hub[1]] = left, right
+        corners.rhs(x, np.zeros(len(inputs)))
+        return corners.get("FL.mount.F"), corners.get("FR.mount.F")
+
+    s = 1e-3
+    rest = forces(0.0, 0.0)[0]
+    bounce = (forces(s, s)[0] - rest) / s
+    roll = (forces(s, -s)[0] - rest) / s
+    k_phi = corners.get("front_arb.k_phi")
+    corners.free()
+    k_wheel = 136661.6 * 0.75**2
+    span, spacing, track = 2 * (0.85 - 0.40 + 0.30), 0.50, 1.70
+    assert bounce == pytest.approx(k_wheel, rel=1e-5)
+    assert roll == pytest.approx((1 + 2 * spacing / span) * k_wheel, rel=1e-5)
+    assert k_phi == pytest.approx(spacing / span * k_wheel * track**2, rel=1e-9)
+    fe_bounce, fe_roll = _beam_end_deflections(span, spacing)
+    assert roll / bounce == pytest.approx(fe_bounce / fe_roll, rel=1e-5)

@@ -15,7 +15,7 @@ damper data)."""
 from __future__ import annotations
 
 from ..constants import G
-from ..leaf_spring import Element, Suspension, parabolic_rate
+from ..leaf_spring import Element, Suspension, parabolic_rate, transverse_coupling
 from ..static_loads import static_parameters
 from .layout import Vehicle, full_vehicle
 
@@ -95,7 +95,7 @@ def wheel_rates() -> dict:
 # --------------------------------------------------------------------------- the study's two vans
 # `leaf_vehicle()`: the van as seed 000 has it (systems/van_vehicle.toml): the front transverse single
 # leaf on each lower arm (LeafSpring corners, motion ratio 0.75; a single leaf has no interleaf
-# friction), the rear solid axle on two longitudinal parabolic leaves with shackles and interleaf
+# friction) coupled in roll by the leaf itself (front_arb, below), the rear solid axle on two longitudinal parabolic leaves with shackles and interleaf
 # friction (SolidAxle).  `coil_vehicle()`: the same van with each leaf replaced by its equivalent coil
 # spring by seed 000's method (systems/van_vehicle_coil.toml): the coil gives the suspension the leaf
 # suspension's rate at the wheel at design, at the leaf's place (front: QuarterCar corners; rear: the
@@ -105,13 +105,39 @@ def wheel_rates() -> dict:
 # FITTED to seed 000's RMS difference (the coil van -12.06 % against the leaf van at 60 km/h on class A)
 # by `python bench/fit_van_friction.py`: the friction band F_c of each rear leaf; beta ASSUMED (a loop that
 # closes within a few mm of stroke, the shape of Fancher et al.'s truck-spring loops, SAE 800905).  No
-# measured value for a two-leaf parabolic spring of this size was available to us; F_c is 3.9 % of the
+# measured value for a two-leaf parabolic spring of this size was available to us; F_c is 3.97 % of the
 # static load on each leaf.  On road seeds 1-4 the fitted van's difference is -12.06 .. -10.87 % (sd 0.50 pp).
-REAR_FRICTION = {"F_c": 187.5, "beta": 0.002}  # [N, m]
+# (Refitted with the front transverse leaf's roll coupling wired: 187.5 N before, which now gives -12.02 %.)
+REAR_FRICTION = {"F_c": 188.2, "beta": 0.002}  # [N, m]
 LEAF_MASS = {"front": 5.0, "rear": 16.0}  # [kg] per spring side: ASSUMED front (transverse single leaf); rear
 # from the parabolic geometry (2 leaves 70 mm x 1.4 m, mean thickness 2/3 of 16.2 mm, steel: 16.6 kg)
 SHACKLE = {"leaf.camber": 0.05, "shackle.length": 0.12, "shackle.angle": 0.15}  # [m, m, rad] ASSUMED (rear)
 REAR_AXLE = {"spring.track": 1.10, "damper.track": 1.30, "axle.I_xx": 50.0}  # [m, m, kg m2] ASSUMED
+
+# The front transverse leaf is one leaf across the car (seed 000: "the middle part of the TLS is installed
+# on the subframe with the upper and lower rubber gasket", its ends on the lower arms; its introduction
+# credits the transverse leaf with "anti-body roll performance"), so besides its rate per side in bounce
+# it couples the two front wheels in roll: a spring on the left-right travel difference of
+# transverse_coupling(s, L) = s / L times the bounce wheel rate (fmus.leaf_spring; Euler-Bernoulli beam,
+# the two mounts as simple supports, rigid vertically).  Wired as the front axle's anti-roll stiffness
+# (`front_arb`, an AntiRollBar with its rate given).  ASSUMED: the mount spacing, 0.50 m (the mounts sit on
+# the subframe between the lower arms' pivots, 0.90 m apart in FRONT_GEOMETRY; range 0 to 0.90 m); the
+# span, 1.50 m, from FRONT_GEOMETRY (leaf ends 0.30 m out on 0.40 m arms reaching the 1.70 m track).
+# Rubber gaskets that give vertically would lower the coupling; seed 000 gives no gasket rate.
+FRONT_LEAF_MOUNT_SPACING = 0.50  # [m] ASSUMED, 0 .. 0.90
+
+
+def front_leaf_span() -> float:
+    """End-to-end span of the front transverse leaf [m]: between the leaf ends on the two lower arms."""
+    arm = FRONT_GEOMETRY.arm_length
+    return 2 * (ASSUMED["track_front"] / 2 - arm + FRONT_GEOMETRY.leaf.on_arm)
+
+
+def front_leaf_roll_rate() -> float:
+    """The front transverse leaf's rate on the left-right wheel travel difference [N/m]: s / L times its
+    bounce wheel rate (0.50 / 1.50 x 76.87 kN/m = 25.62 kN/m), so the front roll rate per side is
+    1 + 2 s / L = 1.67 times the bounce rate."""
+    return transverse_coupling(FRONT_LEAF_MOUNT_SPACING, front_leaf_span()) * wheel_rates()["FL"]
 
 
 def _leaf_share() -> float:
@@ -176,16 +202,22 @@ def _study_parameters(kind: str) -> dict:
     out = {k: v for k, v in base.items() if k.startswith("body.")}
     for c in ("FL", "FR", "RL", "RR"):
         out[f"{c}_tire.c_t"], out[f"{c}_tire.d_t"] = base[f"{c}_tire.c_t"], base[f"{c}_tire.d_t"]
+    if kind == "leaf":  # the transverse leaf's roll coupling, on the travel difference at the wheels
+        out |= {"front_arb.rate": front_leaf_roll_rate(), "front_arb.track": ASSUMED["track_front"]}
     return out | _front_parameters(kind) | _axle_parameters(kind)
 
 
 def leaf_vehicle() -> Vehicle:
-    """The van on its leaf springs (the study's and systems/van_vehicle.toml's)."""
-    return full_vehicle("LeafSpring", anti_roll_bars=False, parameters=_study_parameters("leaf"),
+    """The van on its leaf springs (the study's and systems/van_vehicle.toml's): `front_arb` is the front
+    transverse leaf's roll coupling (front_leaf_roll_rate), the rear solid axle has no bar."""
+    return full_vehicle("LeafSpring", anti_roll_bars=True, parameters=_study_parameters("leaf"),
                         solid_axles=("rear",))
 
 
 def equivalent_coil_vehicle() -> Vehicle:
-    """The van on the leaves' equivalent coil springs (the study's and systems/van_vehicle_coil.toml's)."""
+    """The van on the leaves' equivalent coil springs (the study's and systems/van_vehicle_coil.toml's).
+    Seed 000's method matches the suspension rate in parallel wheel travel only, so two front coils do not
+    keep the transverse leaf's roll coupling: this van has none (front roll rate per side 1 / 1.67 of the
+    leaf van's)."""
     return full_vehicle("QuarterCar", anti_roll_bars=False, parameters=_study_parameters("coil"),
                         solid_axles=("rear",))

@@ -36,6 +36,10 @@ SEED_LARGEST = (-12.06, 60)  # [%, km/h] seed 000: the coil's largest RMS differ
 FREQUENCY_TOLERANCE = 0.05  # [Hz] the drop test's FFT peak is the damped frequency, 1-2 % below the undamped
 DIFFERENCE_TOLERANCE = 3.0  # [percentage points] a difference of two RMS on the same 60 s road realisation
 SPEED_TOLERANCE = 10  # [km/h] one step of the speed grid
+# [1] the smallest change of a swept-sine RMS that counts as "the coil lowers it": halving the 1 ms step moves
+# the leaf van's front RMS by 0.14 % (5 mm; the Gauss-Seidel order steps FL before FR, and the front leaf's roll
+# coupling turns that into a roll the same sweep under both wheels does not have), the coil van's by 0.03 %
+SWEEP_RMS_RESOLUTION = 0.005
 FREQUENCY_CAUSE = {  # when a drop-test frequency misses the paper's: measured by the other van beside it
     "leaf": "the leaves' interleaf friction locks the rear springs in the decay's small strokes (the coil van, the "
             "same rates without friction, gives the paper's frequency)",
@@ -188,11 +192,15 @@ def headlines(freqs, peaks, rms, bands) -> list[Headline]:
                                 f"{coil['peak_Hz']:.2f} Hz: the leaves' friction stiffens the suspension at small "
                                 "strokes"))
             ratio = coil["body_a_rms_m/s2"] / leaf["body_a_rms_m/s2"]
-            why = (f"coil / leaf = {ratio:.3f}: the front transverse leaf is a single leaf (no interleaf friction) of "
-                   f"{van.LEAF_MASS['front']:g} kg, so leaf and coil are nearly the same front suspension"
-                   if axle == "front" else f"coil / leaf = {ratio:.3f}")
-            out.append(Headline(f"swept sine {amplitude}: the coil lowers the {axle} body acceleration (RMS over the "
-                                "sweep; 1 yes, 0 no)", "-", 1.0, float(ratio < 1), 0.0, "exact", why))
+            why = (f"coil / leaf = {ratio:.4f}: the front transverse leaf is a single leaf (no interleaf friction) of "
+                   f"{van.LEAF_MASS['front']:g} kg, and its roll coupling is idle under a sweep that is the same under "
+                   "both wheels, so leaf and coil are nearly the same front suspension"
+                   if axle == "front" else f"coil / leaf = {ratio:.4f}")
+            out.append(Headline(f"swept sine {amplitude}: the coil lowers the {axle} body acceleration by more than "
+                                f"{100 * SWEEP_RMS_RESOLUTION:g} % (RMS over the sweep; 1 yes, 0 no)", "-", 1.0,
+                                float(ratio < 1 - SWEEP_RMS_RESOLUTION), 0.0,
+                                f"exact; {100 * SWEEP_RMS_RESOLUTION:g} %: what the 1 ms step resolves (halving it moves "
+                                "the leaf van's front RMS by 0.14 %)", why))
     at = rms.set_index("speed_kmh")
     seed_diff, seed_speed = SEED_LARGEST
     ours = float(at.loc[seed_speed, "difference_%"])
