@@ -438,7 +438,7 @@ class StatisticalLinearizer:
         base = {name: self._base(c, v_op, mine) for name, (c, v_op, mine) in by_comp.items() if mine}
         fixed = {}
         for name, (c, v_op, mine) in by_comp.items():
-            # a hysteretic state that drives nothing (friction with F_max = 0) needs no linearization
+            # a hysteretic state that drives nothing (a friction band F_c = 0) needs no linearization
             for e in mine:
                 if isinstance(e, _BoucWen) and not np.any(np.delete(base[name][:, e.row], e.row)):
                     e.nonlinear = False
