@@ -19,8 +19,10 @@ it); without one it is ``default()``, the process's own, made on first use."""
 
 from __future__ import annotations
 
+import copy
 import threading
 from collections import OrderedDict
+from ctypes import CDLL
 
 from ..settings import Settings
 from .unpacked import UnpackedFMUs
@@ -31,21 +33,41 @@ PROGRAMS = "programs"  # in the cache folder: the compiled loop's programs, by k
 
 class WrapperPool:
     """FMPy's wrappers of loaded libraries whose instance was freed, by (class, folder, model
-    identifier): making one looks up and describes every FMI function (about 4 ms).  A changed
-    archive is unpacked into a new folder, so a wrapper found here is of the same binary."""
+    identifier): making one looks up and describes every FMI function (about 2 ms: FMPy reads
+    each function's signature).  A changed archive is unpacked into a new folder, so a wrapper
+    found here is of the same binary.
+
+    With none free, a new wrapper of a library already wrapped is a copy of the first one made
+    (its functions, already described, shared) with a handle of its own on the library: the
+    four corners of a vehicle describe their FMU's functions once, not four times.  The first
+    one's own copy keeps a handle that is never closed, so a copy's ``freeLibrary`` (after a
+    failed instantiation) leaves the functions the others call loaded."""
 
     def __init__(self):
         self._idle: dict[tuple, list] = {}
+        self._first: dict[tuple, object] = {}  # key -> a wrapper as made, never instantiated
         self._lock = threading.Lock()
 
     def take(self, cls, md, folder, identifier, name):
         """A wrapper given back for this library, or a new one."""
+        key = (cls, folder, identifier)
         with self._lock:
-            kept = self._idle.get((cls, folder, identifier))
+            kept = self._idle.get(key)
             fmu = kept.pop() if kept else None
-        if fmu is None:
-            return cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=identifier, instanceName=name)
-        fmu.instanceName = name
+            first = self._first.get(key)
+        if fmu is not None:
+            fmu.instanceName = name
+            return fmu
+        if first is not None:
+            fmu = copy.copy(first)
+            fmu.dll = CDLL(first.dll._name)  # its own handle on the loaded library
+            fmu.instanceName = name
+            return fmu
+        fmu = cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=identifier, instanceName=name)
+        first = copy.copy(fmu)
+        first.dll = CDLL(fmu.dll._name)
+        with self._lock:
+            self._first.setdefault(key, first)
         return fmu
 
     def give_back(self, fmu) -> None:
@@ -60,6 +82,7 @@ class WrapperPool:
     def clear(self) -> None:
         with self._lock:
             self._idle.clear()
+            self._first.clear()
 
 
 class Programs:
