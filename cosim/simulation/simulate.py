@@ -315,14 +315,23 @@ def write_results(results: pd.DataFrame | Recorded, path: str | Path) -> Path:
     # dictionary encoding never pays off for sampled signals and triples the writing time
     if path.suffix == ".parquet" and isinstance(results, Recorded):
         import pyarrow as pa
-        import pyarrow.parquet as pq
+        from pyarrow import _parquet
 
         # each column of the column-major array is handed to Arrow as its buffer, without a copy (pa.array
         # of a numpy array would import pandas to ask whether it is a Series: 0.3 s CPU for nothing)
         columns = [np.ascontiguousarray(c, dtype=np.float64) for c in (results.time, *results.data.T)]
         table = pa.Table.from_arrays([pa.Array.from_buffers(pa.float64(), len(c), [None, pa.py_buffer(c)])
                                       for c in columns], names=results.columns)
-        pq.write_table(table, path, use_dictionary=False)
+        # the writer under pyarrow.parquet.write_table with its defaults, the same bytes (tests/
+        # test_startup_imports.py compares them): pyarrow.parquet imports pyarrow.fs and its cloud file
+        # systems, 0.01 s of a one-step run, for a local file
+        writer = _parquet.ParquetWriter(str(path), table.schema, use_dictionary=False, compression="snappy",
+                                        version="2.6", write_statistics=True, writer_engine_version="V2",
+                                        data_page_version="1.0")
+        try:
+            writer.write_table(table)
+        finally:
+            writer.close()
     elif path.suffix == ".parquet":
         results.to_parquet(path, index=False, use_dictionary=False)
     else:

@@ -22,7 +22,6 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import tomli_w
@@ -37,6 +36,8 @@ _CONNECTION_KEYS = {"from", "to", "factor", "offset"}
 
 
 def read_toml(path: Path) -> System:
+    import tomllib  # the reader only: a run of an SSP writes TOML (its .system.toml) but reads none
+
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
