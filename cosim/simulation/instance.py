@@ -20,6 +20,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import FMUError
+from . import guard
 from .instance_base import FMUInstance, StepResult
 from .instance_fmi3 import FMI3Instance
 
@@ -84,7 +85,9 @@ class FMI2Instance(FMUInstance):
     def _status(self, method, kind, default):
         try:
             return getattr(self.fmu, method)(kind)
-        except FMICallException:  # an FMU need not answer fmi2GetXXXStatus
+        except FMICallException as exc:  # an FMU need not answer fmi2GetXXXStatus, but a crash is one
+            if guard.crash_signal(exc.status) is not None:
+                raise
             return default
 
 

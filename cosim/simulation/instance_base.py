@@ -13,6 +13,10 @@ needs on top, as FMPy's own split of raw calls from Pythonic methods suggests:
   (``fmi3GetFloat64``, never an FMI 2.0 name for an FMI 3.0 FMU), its status, the instance's
   time and the FMU's last log message, so a user reads
   "component 'tire': fmi2SetReal failed (error): c_t = -1 is outside its allowed range";
+- a call that crashes the FMU (a segfault ...) is a failure of that call: every raw call goes
+  through the fault guard (guard.py), and ``call_error`` makes it "component 'tire': fmi2DoStep
+  from t = 0.05 s crashed with signal 11 (SIGSEGV)", the line the compiled loop gives; the
+  instance is ``crash``ed, never called again (``abandon``);
 - the FMU's log is recorded (not printed), a warning logged;
 - freeing terminates only in the states where the standard allows it; the library stays
   loaded, its FMPy wrapper given back to the workspace's pool.
@@ -28,10 +32,12 @@ import logging
 from collections import deque
 from ctypes import c_void_p, cast
 from dataclasses import dataclass
+from functools import partial
 
 from fmpy.fmi1 import FMICallException
 
 from ..errors import FMUCallError, FMUError, FMUTerminated
+from . import guard, native
 
 _log = logging.getLogger("cosim.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -76,6 +82,7 @@ class FMUInstance:
         if "Float64" in cls.VALUE_CALLS:
             cls._get_float64, cls._set_float64 = (kind + cls.VALUE_CALLS["Float64"] for kind in ("get", "set"))
     last_step: StepResult | None = None  # what the last step did
+    crash: FMUCallError | None = None  # the call it crashed in: it is never called again
 
     def __init__(self, name, path, md, *, kind="CS", tolerance=None, start_time=0.0, logging_on=False,
                  unzip_dir=None, workspace=None):
@@ -93,10 +100,15 @@ class FMUInstance:
         cls = self.slave_class if kind == "CS" else self.model_class
         self.fmu = self.workspace.wrappers.take(cls, md, self._unpack(path, unzip_dir), interface.modelIdentifier,
                                                 name)
+        guard.protect(self.fmu, native.guarded_calls(self.workspace))
         self.state = "instantiated"
         try:
             self._instantiate(logging_on)
         except Exception as exc:
+            sig = guard.crash_signal(getattr(exc, "status", None))
+            if sig is not None:
+                self.abandon(sig)
+                raise FMUError(f"component '{name}': {exc.function} crashed with {guard.signal_name(sig)}") from None
             self.fmu.freeLibrary()
             self._remove_own_dir()
             raise FMUError(f"component '{name}': instantiation failed: {exc}{self._last_message()}") from None
@@ -168,13 +180,32 @@ class FMUInstance:
 
     def error(self, what: str, exc=None) -> FMUError:
         """An error of ``what`` (not a call of a run: instantiation, leaving initialization ...)."""
+        if isinstance(exc, FMICallException) and (self.crash or guard.crash_signal(exc.status)):
+            return self.call_error(exc.function, exc.status)
         status = f" ({STATUS[exc.status]})" if isinstance(exc, FMICallException) and 0 <= exc.status < 6 else ""
         return FMUError(f"component '{self.name}': {what} failed{status}{self._last_message()}")
 
     def call_error(self, call: str, status: int, time: float | None = None) -> FMUCallError:
-        """The failure of FMI function ``call`` with ``status`` at ``time`` (default: the instance's time)."""
+        """The failure of FMI function ``call`` with ``status`` at ``time`` (default: the instance's time);
+        once the instance crashed, every failure it reports is that crash."""
+        time = self.time if time is None else time
+        sig = guard.crash_signal(status)
+        if sig is not None and self.crash is None:
+            self.crashed(call, sig, time)
+        if self.crash is not None:
+            return self.crash
         return FMUCallError(self.name, call, status_name(status), self.time if time is None else time,
                             self.last_message())
+
+    def crashed(self, call: str, sig: int, time: float, rows: int | None = None) -> FMUCallError:
+        """FMI function ``call`` at ``time`` crashed with signal ``sig`` (the guard caught it, here
+        or in the compiled loop): the instance is abandoned, and the error names the call and the time."""
+        where = "from" if call.endswith("DoStep") else "at"
+        self.crash = FMUCallError(self.name, call, guard.signal_name(sig), time, rows=rows,
+                                  message=f"component '{self.name}': {call} {where} t = {time:.9g} s "
+                                          f"crashed with {guard.signal_name(sig)}")
+        self.abandon(sig)
+        return self.crash
 
     def _call(self, method, *args, **kwargs):
         try:
@@ -231,6 +262,8 @@ class FMUInstance:
         try:
             getattr(self.fmu, method)([var.valueReference], [value])
         except FMICallException as exc:
+            if self.crash or guard.crash_signal(exc.status):
+                raise self.call_error(self.function_name(method), exc.status) from None
             raise FMUError(f"component '{self.name}': setting '{name}' = {value!r} failed "
                            f"({status_name(exc.status)}){self._last_message()}") from None
 
@@ -310,25 +343,31 @@ class FMUInstance:
         self._enter_initialization(tolerance, 0.0)
         self.state = "initialization"
 
-    def abandon(self):
-        """The FMU crashed inside a call (the compiled loop caught the signal): it is never called
-        again, not even to be freed (its memory is lost), and the next instance of its archive in
-        this workspace loads a fresh copy of the library, not this one's state."""
+    def abandon(self, sig: int = 0):
+        """The FMU crashed inside a call (the guard caught signal ``sig``): it is never called
+        again, not even to be freed (its memory is lost): every FMI function of its wrapper
+        fails as that crash from now on, and the next instance of its archive in this workspace
+        loads a fresh copy of the library, not this one's state."""
         self.state = "crashed"
+        functions = getattr(self.fmu, "_functions", None)
+        if functions is not None:
+            for name in functions:
+                functions[name] = partial(_refused, name, guard.CRASHED + sig)
         self.workspace.unpacked.forget(self.path)
 
     def free(self):
         """Terminate where the standard allows it (not in initialization mode, not after an error),
         then free: the library stays loaded and its wrapper goes back to the workspace, unless the
         unpacked folder is this instance's own (removed now). A crashed instance is only forgotten."""
-        if self.state == "crashed":
-            self.state = "freed"
-            return
-        if self.state in ("step", "event", "continuous", "terminated-by-fmu"):
+        if self.crash is None and self.state in ("step", "event", "continuous", "terminated-by-fmu"):
             try:
                 self.fmu.terminate()
-            except FMICallException:
-                pass
+            except FMICallException as exc:
+                if guard.crash_signal(exc.status):
+                    self.crashed(self.function_name("terminate"), guard.crash_signal(exc.status), self.time)
+        if self.crash is not None or self.state == "crashed":
+            self.state = "freed"
+            return
         if self._own_dir:
             self.fmu.freeInstance()
             self._remove_own_dir()
@@ -353,3 +392,8 @@ class FMUInstance:
         with this standard's plain set call (FMI 3.0: the inputs that are their derivatives), or
         None where the standard has a call for input derivatives of its own (FMI 2.0)."""
         return None
+
+
+def _refused(name, status, *args):
+    """An FMI function of a crashed instance: not called, it fails as the crash did."""
+    raise FMICallException(function=name, status=status)

@@ -28,6 +28,7 @@ from ctypes import POINTER, byref, c_double, c_int, c_void_p
 import numpy as np
 
 from ..errors import FMUError
+from . import guard
 from .instance_base import StepResult
 
 # a time event within this of the communication point (relative to the time scale) is at it
@@ -55,14 +56,15 @@ class _Calls:
     integrator calls them in its inner loop) with the status checked here."""
 
     def __init__(self, fmu, version: str):
-        d, c = fmu.dll, fmu.component
+        # FMPy's function objects (guarded ones where the guard is, guard.py; an older FMPy has only its dll's)
+        d, c = getattr(fmu, "_functions", None) or _Functions(fmu.dll), fmu.component
         self.fmu, self.version = fmu, version
         v2 = version.startswith("2")
         p = "fmi2" if v2 else "fmi3"
-        self._set_time, self._set_x = getattr(d, f"{p}SetTime"), getattr(d, f"{p}SetContinuousStates")
-        self._get_x = getattr(d, f"{p}GetContinuousStates")
-        self._get_dx = getattr(d, "fmi2GetDerivatives" if v2 else "fmi3GetContinuousStateDerivatives")
-        self._get_z, self._nominals = getattr(d, f"{p}GetEventIndicators"), getattr(d, f"{p}GetNominalsOfContinuousStates")
+        self._set_time, self._set_x = d[f"{p}SetTime"], d[f"{p}SetContinuousStates"]
+        self._get_x = d[f"{p}GetContinuousStates"]
+        self._get_dx = d["fmi2GetDerivatives" if v2 else "fmi3GetContinuousStateDerivatives"]
+        self._get_z, self._nominals = d[f"{p}GetEventIndicators"], d[f"{p}GetNominalsOfContinuousStates"]
         self.c, self.prefix = c, p
 
     def check(self, status, what):
@@ -106,6 +108,14 @@ class _Calls:
         """(enter event mode, terminate)."""
         event, stop = self.fmu.completedIntegratorStep(noSetFMUStatePriorToCurrentPoint=True)[:2]
         return bool(event), bool(stop)
+
+
+class _Functions:
+    def __init__(self, dll):
+        self.dll = dll
+
+    def __getitem__(self, name):
+        return getattr(self.dll, name)
 
 
 class _CallFailed(Exception):
@@ -188,6 +198,8 @@ class MEIntegrator:
     # ------------------------------------------------------------ CVODE's callbacks
 
     def _rhs(self, t, y, ydot, user_data):
+        if self.failure is not None:  # a call failed (or crashed) already: not called again in this integration
+            return -1
         try:
             self.calls.set_time(t)
             if self.nx:
@@ -201,6 +213,8 @@ class MEIntegrator:
             return -1
 
     def _roots(self, t, y, gout, user_data):
+        if self.failure is not None:
+            return -1
         try:
             self.calls.set_time(t)
             if self.nx:
@@ -307,6 +321,8 @@ class MEIntegrator:
 
     def _fail(self, flag, t):
         cause = self.failure
+        if isinstance(cause, _CallFailed) and guard.crash_signal(cause.status) is not None:
+            raise cause  # the call it crashed in: the instance reports it (SteppedModelExchange._guard)
         if isinstance(cause, _CallFailed):
             raise FMUError(f"component '{self.name}': {cause.call} failed during integration at "
                            f"t = {t:.9g} s") from None

@@ -8,37 +8,32 @@ compiled loop run the same code and give the same numbers bit for bit, and stop 
 structured error (FMUCallError, FMUTerminated, made by the instance's adapter) where a call
 fails or an FMU ends the simulation.
 
-The library and the programs are kept in the execution's Workspace, and the programs on disk
-for the next process (stored.py)."""
+The library (the engine's native library, native.py: this loop with the fault guard it shares
+with the Python loop's calls) and the programs are kept in the execution's Workspace, and the
+programs on disk for the next process (stored.py)."""
 
 from __future__ import annotations
 
 import math
 import platform
 import sys
-from ctypes import (CDLL, CFUNCTYPE, POINTER, Structure, c_bool, c_double, c_int, c_long, c_uint, c_void_p,
-                    sizeof)
+from ctypes import CFUNCTYPE, POINTER, Structure, c_bool, c_double, c_int, c_long, c_uint, c_void_p, sizeof
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
-import fmpy
 import numpy as np
 
-from ...errors import CosimError, FMUCallError, FMUError
-from ...modeling.compiler import compile_library, find_compiler
+from ...errors import CosimError, FMUError
+from .. import native
+from ..guard import signal_name
 from ..instance_base import StepResult
 from ..workspace import PROGRAMS
 from . import stored
 from .program import CALLS, COPY, GET, GET_RATES, SAMPLE, SET, SET_RATES, STEP, Compiled, Op
 from .record import compile_algorithm
 
-LIBRARY = "master_loop"
-SOURCE = Path(__file__).with_name("master_loop.c")
-HEADERS = Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 and 3.0 standards' headers
-# GNU C: the program runs threaded (labels as values); no contraction of a * b + c into one fused
-# multiply-add, which rounds once where Python rounds twice
-CFLAGS = ["-std=gnu99", "-O3", "-ffp-contract=off", "-fPIC", "-shared"]
+LIBRARY = native.LIBRARY  # the loop is built into the engine's native library
 
 PROGRESS = CFUNCTYPE(None, c_double)
 
@@ -96,25 +91,15 @@ class Plan(Structure):
 
 
 def library_path(workspace) -> Path:
-    """The compiled loop: the workspace's prebuilt one (a sweep worker's, shipped from the client),
-    else built into its cache folder by the C build helper (named by the sha256 of the source, the
-    FMI headers, the flags and the compiler; compiled only the first time)."""
-    prebuilt = workspace.prebuilt.get(LIBRARY)
-    if prebuilt is not None:
-        return Path(prebuilt)
-    files = {SOURCE.name: SOURCE.read_bytes(), **{h.name: h.read_bytes() for h in sorted(HEADERS.glob("fmi[23]*.h"))}}
-    return compile_library(files, [SOURCE.name], CFLAGS, workspace.settings.cache_dir, LIBRARY,
-                           compiler=find_compiler(workspace.settings.cc), what="the compiled master loop")
+    """The compiled loop's library (native.py): the workspace's prebuilt one, else built once."""
+    return native.library_path(workspace)
 
 
 def _library(workspace):
     """The compiled loop, loaded once per workspace."""
-    lib = workspace.libraries.get(LIBRARY)
-    if lib is None:
-        lib = CDLL(str(library_path(workspace)))
-        lib.cosim_run_fixed_step.argtypes = [POINTER(Plan)]
-        lib.cosim_run_fixed_step.restype = c_int
-        workspace.libraries[LIBRARY] = lib
+    lib = native.load(workspace)
+    lib.cosim_run_fixed_step.argtypes = [POINTER(Plan)]
+    lib.cosim_run_fixed_step.restype = c_int
     return lib
 
 
@@ -347,7 +332,7 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
         slave.fmu.time = c.time
     if rc != 0:
         if p.failed_slave < 0:  # a crash outside any FMU call: the loop's own (a bug), still one line
-            exc = FMUError(f"the compiled loop crashed with {_signal_name(-p.failed_status)} at t = "
+            exc = FMUError(f"the compiled loop crashed with {signal_name(-p.failed_status)} at t = "
                            f"{p.failed_time:.9g} s")
             exc.rows = int(p.rows)
             raise exc
@@ -360,12 +345,8 @@ def _stop(slave, p: Plan, rows: int):
     rows recorded before it."""
     fmu = slave.fmu
     call = fmu.function_name(CALL_METHODS[3 if fmu.fmi_version.startswith("3") else 2][p.failed_call])
-    if p.failed_status < 0:  # it crashed (master_loop.c caught the signal): never called again
-        fmu.abandon()
-        return FMUCallError(fmu.name, call, _signal_name(-p.failed_status), p.failed_time, rows=rows,
-                            message=f"component '{fmu.name}': {call}"
-                                    f"{' from' if p.failed_call == STEP else ' at'} t = {p.failed_time:.9g} s "
-                                    f"crashed with {_signal_name(-p.failed_status)}")
+    if p.failed_status < 0:  # it crashed (the guard caught the signal): never called again
+        return fmu.crashed(call, -p.failed_status, p.failed_time, rows)
     if p.failed_call == STEP:
         if p.failed_status <= 2:  # ok or discard: a step that ended the simulation or did not complete
             result = StepResult(completed=p.failed_status <= 1 and not p.failed_early, discarded=p.failed_status == 2,
@@ -377,12 +358,3 @@ def _stop(slave, p: Plan, rows: int):
     exc.rows = rows
     return exc
 
-
-def _signal_name(number: int) -> str:
-    """'signal 11 (SIGSEGV)'."""
-    import signal
-
-    try:
-        return f"signal {number} ({signal.Signals(number).name})"
-    except ValueError:
-        return f"signal {number}"

@@ -12,13 +12,13 @@
  * references for it are those variables'). */
 #include <math.h>
 #include <setjmp.h>
-#include <signal.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "fault_guard.h"
 #include "fmi2FunctionTypes.h"
 #include "fmi3FunctionTypes.h"
 
@@ -289,63 +289,15 @@ static int sample(plan *p, long row) {
     return 0;
 }
 
-/* A crash in an FMU (a segfault, a bus error, an illegal instruction, an integer division by
- * zero) while the loop runs on this thread jumps back to the loop, which returns it as a failure
- * of the call under way with status minus the signal number: the rows sampled before are kept
- * and the run ends in a message naming the component, the call and the time, as a failed call
- * does.  The crashed FMU must not be called again (the caller abandons its instance).  A fault
- * outside a loop goes to the handler that was there before (Python's faulthandler, the default
- * action): the instruction faults again under it.  On an alternate stack, so an FMU that
- * overflows its stack is caught too. */
-static const int FAULTS[] = {SIGSEGV, SIGBUS, SIGILL, SIGFPE};
-#define N_FAULTS 4
-#define ALT_STACK_BYTES 65536
-static struct sigaction previous[N_FAULTS];
-static __thread sigjmp_buf *guard __attribute__((tls_model("initial-exec")));
-static __thread char *alt_stack __attribute__((tls_model("initial-exec")));
-
-static void on_fault(int sig, siginfo_t *info, void *context) {
-    int k;
-    if (guard != NULL) {
-        sigjmp_buf *jump = guard;
-        guard = NULL;
-        siglongjmp(*jump, sig);
-    }
-    for (k = 0; k < N_FAULTS - 1 && FAULTS[k] != sig; k++) {
-    }
-    sigaction(sig, &previous[k], NULL);
-    if (info->si_code <= 0) raise(sig); /* sent by kill(), not raised by an instruction */
-    (void)context;
-}
-
-static void install_guard(void) {
-    struct sigaction ours, now;
-    stack_t alt;
-    int k;
-    if (alt_stack == NULL && sigaltstack(NULL, &alt) == 0 && (alt.ss_flags & SS_DISABLE)) {
-        alt_stack = malloc(ALT_STACK_BYTES);
-        if (alt_stack != NULL) {
-            alt.ss_sp = alt_stack;
-            alt.ss_size = ALT_STACK_BYTES;
-            alt.ss_flags = 0;
-            sigaltstack(&alt, NULL);
-        }
-    }
-    memset(&ours, 0, sizeof ours);
-    ours.sa_sigaction = on_fault;
-    ours.sa_flags = SA_SIGINFO | SA_ONSTACK | SA_NODEFER;
-    sigemptyset(&ours.sa_mask);
-    for (k = 0; k < N_FAULTS; k++) {
-        /* installed again when someone (a faulthandler enabled later) replaced it */
-        if (sigaction(FAULTS[k], NULL, &now) == 0 && now.sa_sigaction != on_fault)
-            sigaction(FAULTS[k], &ours, &previous[k]);
-    }
-}
-
+/* A crash in an FMU while the loop runs jumps back here (the fault guard, fault_guard.c), which
+ * returns it as a failure of the call under way with status minus the signal number: the rows
+ * sampled before are kept and the run ends in a message naming the component, the call and the
+ * time, as a failed call does.  The caller abandons the crashed instance. */
 static int loop(plan *p, sigjmp_buf *jump);
 
 int cosim_run_fixed_step(plan *p) {
     sigjmp_buf jump;
+    sigjmp_buf *volatile outer;
     int sig, rc;
     p->rows = 0;
     p->failed_slave = -1;
@@ -353,15 +305,17 @@ int cosim_run_fixed_step(plan *p) {
     p->at = NULL;
     p->at_slave = -1;
     p->at_time = p->t0;
-    install_guard();
+    cosim_guard_install();
+    outer = cosim_guard_jump;
     if ((sig = sigsetjmp(jump, 1)) != 0) {
+        cosim_guard_jump = outer;
         int k = p->at != NULL ? p->at->slave : p->at_slave, call = p->at != NULL ? p->at->kind : p->at_call;
         if (k < 0) return fail(p, -1, -1, p->at_time, -sig);  /* not in an FMU call */
         return fail(p, k, call, call == STEP ? p->at_time : p->slaves[k].time, -sig);
     }
-    guard = &jump;
+    cosim_guard_jump = &jump;
     rc = loop(p, &jump);
-    guard = NULL;
+    cosim_guard_jump = outer;
     return rc;
 }
 
@@ -381,9 +335,9 @@ static int loop(plan *p, sigjmp_buf *jump) {
         if (++g == p->n_prologue + p->n_period) g = p->n_prologue;
         if (until_report-- == 0) {
             if (p->progress) { /* Python code: a fault in it is not an FMU's */
-                guard = NULL;
+                cosim_guard_jump = NULL;
                 p->progress((double)n / p->n_steps);
-                guard = jump;
+                cosim_guard_jump = jump;
             }
             until_report = report - 1;
         }
