@@ -2,10 +2,11 @@
 
 A test FMU's source defines the calls its test needs; ``build`` appends ``COMMON``, the calls
 every such FMU answers alike, and ``NOT_PROVIDED``, which answers every other FMI 2.0
-Co-Simulation call with fmi2Error.  A test fixture, not a model."""
+Co-Simulation call (every one the source does not define) with fmi2Error.  A test fixture, not a model."""
 
 from __future__ import annotations
 
+import re
 import zipfile
 from pathlib import Path
 
@@ -42,6 +43,14 @@ NOT_PROVIDED(fmi2Status fmi2CancelStep(fmi2Component c))
 NOT_PROVIDED(fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v))
 NOT_PROVIDED(fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v))
 """
+
+
+def not_provided(source: str) -> str:
+    """NOT_PROVIDED without the calls ``source`` defines itself."""
+    head, *entries = NOT_PROVIDED.split("\nNOT_PROVIDED(")
+    kept = [e for e in entries if re.search(r"\b(fmi2\w+)\(", e).group(1) + "(" not in source]
+    text = head + "".join("\nNOT_PROVIDED(" + e for e in kept)
+    return text if text.endswith("\n") else text + "\n"
 
 
 def instance(fields: str, start: str = "") -> str:
@@ -85,7 +94,7 @@ def build(folder: Path, name: str, model_description: str, source: str) -> Path:
     except ExportError as exc:
         pytest.skip(f"building the test FMU needs a C compiler: {exc}")
     headers = Path(fmpy.__file__).parent / "c-code"
-    files = {f"{name.lower()}.c": source + COMMON + NOT_PROVIDED}
+    files = {f"{name.lower()}.c": source + COMMON + not_provided(source)}
     files.update({h.name: h.read_text() for h in headers.glob("fmi2*.h")})
     lib = compile_library(files, [f"{name.lower()}.c"], ("-shared", "-fPIC", "-O1"), folder, name,
                           compiler=compiler, what=f"test FMU {name}")

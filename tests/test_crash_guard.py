@@ -1,6 +1,8 @@
-"""A segfault in an FMU's step during a run is one line naming the component, the call and the
-time; the rows before it are kept, and the process goes on. Each case runs in a child process,
-so a guard that failed would end that child, not the test session."""
+"""A segfault in an FMU's call during a run is one line naming the component, the call and the
+time; the rows before it are kept, and the process goes on: on the compiled loop and on the
+Python loop (the adaptive algorithm, a Model Exchange FMU's integrator, FMI 3.0), in `cosim run`
+and in a sweep point. Each crash runs in a child process, so a guard that failed would end that
+child, not the test session."""
 
 from __future__ import annotations
 
@@ -13,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from fault_fmu import build, system_file
+import fmpy
+import me_fmus
+from fault_fmu import CRASHING_CLOCK, build, build_fmi3, system_file
 
 ROOT = Path(__file__).resolve().parents[1]
 LINE = ("cosim: component 'f': fmi2DoStep from t = 0.05 s crashed with signal 11 (SIGSEGV) "
@@ -24,6 +28,15 @@ LINE = ("cosim: component 'f': fmi2DoStep from t = 0.05 s crashed with signal 11
 def faulty(tmp_path_factory):
     folder = tmp_path_factory.mktemp("faulty")
     return system_file(folder, build(folder), stop_time=0.1, step_size=0.01)
+
+
+@pytest.fixture(scope="module")
+def crashing(tmp_path_factory, faulty):
+    """The FMUs that segfault after crash_at: FMI 2.0 and 3.0 Co-Simulation (a step), FMI 2.0 and
+    3.0 Model Exchange (the derivatives, in the engine's integrator)."""
+    folder = tmp_path_factory.mktemp("crashing")
+    return {"cs2": faulty.parent / "Faulty.fmu", "cs3": build_fmi3(folder),
+            "me2": me_fmus.build(folder, CRASHING_CLOCK, 2), "me3": me_fmus.build(folder, CRASHING_CLOCK, 3)}
 
 
 def python(code: str, *args, cwd=ROOT):
@@ -43,9 +56,12 @@ def test_cosim_run_names_the_component_and_time_and_keeps_the_rows_before(faulty
     assert np.array_equal(rows["f.y"], rows["time"])
 
 
-def test_after_a_crash_the_same_fmu_runs_again_in_the_same_process_from_a_fresh_library(faulty):
+@pytest.mark.parametrize("algorithm", [None, "adaptive"])  # the compiled loop, the Python loop
+def test_after_a_crash_the_same_fmu_runs_again_in_the_same_process_from_a_fresh_library(faulty, algorithm, tmp_path):
     """The crashed instance is abandoned (never called, not even freed) and the next instance of
     the archive loads a new copy of the library: the second run is the FMU's full result."""
+    if algorithm:
+        faulty = system_file(tmp_path, faulty.parent / "Faulty.fmu", algorithm=algorithm)
     res = python("""
         import sys
         from cosim.errors import SimulationStopped
@@ -61,9 +77,12 @@ def test_after_a_crash_the_same_fmu_runs_again_in_the_same_process_from_a_fresh_
     assert res.stdout.split() == ["6", "0.05", "11", "0.1"]
 
 
-def test_a_fault_outside_the_loop_still_ends_the_process_as_before(faulty):
-    """The guard only takes faults raised while a loop runs: after a run, a segfault goes to
-    Python's faulthandler (installed before the guard) and ends the process with SIGSEGV."""
+@pytest.mark.parametrize("algorithm", [None, "adaptive"])
+def test_a_fault_outside_the_loop_still_ends_the_process_as_before(faulty, algorithm, tmp_path):
+    """The guard only takes faults raised while a loop or a guarded call runs: after a run, a
+    segfault goes to Python's faulthandler (installed before the guard) and ends the process with SIGSEGV."""
+    if algorithm:
+        faulty = system_file(tmp_path, faulty.parent / "Faulty.fmu", algorithm=algorithm)
     res = python("""
         import ctypes, faulthandler, sys
         faulthandler.enable()
@@ -86,3 +105,87 @@ def test_cosim_sweep_records_the_crashed_point_and_the_others_complete(faulty, t
     assert table["error"][1] == LINE.replace("cosim: ", "SimulationStopped: ")
     assert table["worker"].nunique() == 1  # one worker ran all three: the crash did not end it
     assert np.allclose(table["f.y.peak"][[0, 2]], 0.1, rtol=0, atol=1e-12)
+
+
+# (FMU, algorithm, the call that crashes, its output): adaptive runs on the Python loop; a Model
+# Exchange FMU's integrator is Python on either loop (the compiled loop calls it back for a step)
+PYTHON_PATHS = [("cs2", "adaptive", "fmi2DoStep", "y"), ("cs3", "adaptive", "fmi3DoStep", "y"),
+                ("me2", "jacobi", "fmi2GetDerivatives", "x"), ("me2", "adaptive", "fmi2GetDerivatives", "x"),
+                ("me3", "jacobi", "fmi3GetContinuousStateDerivatives", "x"),
+                ("me3", "adaptive", "fmi3GetContinuousStateDerivatives", "x")]
+
+
+@pytest.mark.parametrize("kind, algorithm, call, output", PYTHON_PATHS)
+def test_a_crash_on_the_python_path_is_the_compiled_loops_one_line(crashing, kind, algorithm, call, output, tmp_path):
+    system = system_file(tmp_path, crashing[kind], algorithm=algorithm)
+    res = python("import sys; from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))",
+                 "run", system, "-p", "f.crash_at=0.05", "-o", tmp_path / "r.csv")
+    assert res.returncode == 2, res.stderr
+    where = "from" if call.endswith("DoStep") else "at"
+    line = (f"cosim: component 'f': {call} {where} t = 0.05 s crashed with signal 11 (SIGSEGV) "
+            "(the run stopped at t = 0.05 s; results kept up to t = 0.05 s)")
+    assert [line for line in res.stderr.splitlines() if not line.startswith("faulty to ")] == [line]
+    rows = pd.read_csv(tmp_path / "r.csv")  # the output is the time: 0 .. 0.05 s, integrated or not
+    assert np.allclose(rows["time"], 0.01 * np.arange(6), rtol=0, atol=1e-12)
+    assert np.allclose(rows[f"f.{output}"], rows["time"], rtol=0, atol=1e-9)
+
+
+def test_a_sweep_point_crashing_on_the_python_loop_is_recorded_failed_and_the_others_complete(faulty, tmp_path):
+    system = system_file(tmp_path, faulty.parent / "Faulty.fmu", algorithm="adaptive")
+    (tmp_path / "s.toml").write_text('[sweep]\nmode = "list"\n[parameters]\n"f.crash_at" = [1e9, 0.05, 2e9]\n')
+    res = python("import sys; from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))",
+                 "sweep", system, tmp_path / "s.toml", "-o", tmp_path / "out", "--workers", "1")
+    assert res.returncode == 3, res.stderr
+    table = pd.read_csv(tmp_path / "out" / "criteria.csv")
+    assert list(table["status"]) == ["ok", "failed", "ok"]
+    assert table["error"][1] == LINE.replace("cosim: ", "SimulationStopped: ")
+    assert table["worker"].nunique() == 1
+    assert np.allclose(table["f.y.peak"][[0, 2]], 0.1, rtol=0, atol=1e-12)
+
+
+def test_every_fmi_function_of_an_instance_goes_through_the_guard(crashing):
+    """Every function FMPy binds (so every call the engine makes through it, the integrator's too)
+    is a guarded C wrapper of its signature, for both standards and both interfaces; none
+    crashes here, so this runs in the test process."""
+    from ctypes import c_void_p, cast
+
+    from cosim.simulation import guard, native, workspace
+    from cosim.simulation.instance import open_instance
+    from cosim.simulation.model_exchange import open_model_exchange
+
+    lib = native.load(workspace.default())
+
+    def address(fn):
+        return cast(fn, c_void_p).value
+
+    assert all(guard.signature(argtypes, restype) for _, argtypes, restype in guard._declared())
+    for kind, path in crashing.items():
+        md = fmpy.read_model_description(str(path))
+        inst = (open_model_exchange if kind.startswith("me") else open_instance)(kind, path, md)
+        try:
+            functions = inst.fmu._functions
+            assert len(functions) >= 30 and inst.fmu._cosim_guarded == len(functions), kind
+            for name, f in functions.items():  # the wrapper of its signature, called with the FMU's function
+                assert address(f.func) == address(getattr(lib, f"cosim_guarded_{guard.signature(f.argtypes, f.restype)}"))
+                assert f.args[0].value == address(getattr(inst.fmu.dll, name)), (kind, name)
+        finally:
+            inst.free()
+
+
+def test_without_a_compiler_the_python_loop_runs_unguarded_as_before(faulty, tmp_path):
+    """A sweep worker may have no C compiler (and no library shipped): the engine runs, unguarded."""
+    from cosim.settings import Settings
+    from cosim.simulation.instance import open_instance
+    from cosim.simulation.simulate import simulate
+    from cosim.simulation.workspace import Workspace
+
+    bare = Workspace(Settings.from_environment().but(cc="no-such-cc", cache_dir=tmp_path / "cache"))
+    try:
+        frame = simulate(faulty, algorithm="adaptive", workspace=bare)
+        assert np.allclose(frame["f.y"], 0.01 * np.arange(11), rtol=0, atol=1e-12)
+        path = faulty.parent / "Faulty.fmu"
+        inst = open_instance("f", path, fmpy.read_model_description(str(path)), workspace=bare)
+        assert not getattr(inst.fmu, "_cosim_guarded", 0)
+        inst.free()
+    finally:
+        bare.close()

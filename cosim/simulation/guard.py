@@ -27,7 +27,7 @@ import signal
 import types
 import typing
 from ctypes import CFUNCTYPE, c_bool, c_char_p, c_double, c_float, c_int, c_size_t, c_uint, c_void_p, cast
-from functools import partial
+from functools import lru_cache, partial
 
 from fmpy.fmi1 import FMICallException
 
@@ -60,19 +60,21 @@ def _declared():
     from fmpy import fmi2, fmi3
 
     for module, prefix in ((fmi2, "fmi2"), (fmi3, "fmi3")):
-        for cls in (getattr(module, n) for n in dir(module) if n.startswith(("FMU2", "FMU3"))):
-            if not isinstance(cls, type):
-                continue
-            for name, fn in inspect.getmembers(cls, inspect.isfunction):
-                if not name.startswith(prefix):
+        classes = {k for n in dir(module) if n.startswith(("FMU2", "FMU3")) and isinstance(getattr(module, n), type)
+                   for k in getattr(module, n).__mro__}
+        for cls in sorted(classes, key=lambda k: k.__qualname__):
+            for name, fn in vars(cls).items():
+                if not name.startswith(prefix) or not inspect.isfunction(fn):
                     continue
-                sig = inspect.signature(fn)
-                argtypes = [typing.get_args(p.annotation)[0] if isinstance(p.annotation, types.UnionType)
-                            else p.annotation for p in list(sig.parameters.values())[1:]]
-                restype = {int: c_int, bytes: c_char_p}.get(sig.return_annotation, sig.return_annotation)
-                yield name, argtypes, restype
+                # the annotations themselves (every parameter after self has one, as FMPy needs):
+                # inspect.signature of each of them costs 10 ms in all
+                annotations = dict(fn.__annotations__)
+                result = annotations.pop("return", None)
+                argtypes = [typing.get_args(a)[0] if isinstance(a, types.UnionType) else a for a in annotations.values()]
+                yield name, argtypes, {int: c_int, bytes: c_char_p}.get(result, result)
 
 
+@lru_cache(maxsize=None)
 def calls_source() -> str:
     """The C of one guarded wrapper per signature of the FMI functions FMPy binds."""
     seen = {}

@@ -36,15 +36,18 @@ TIME_EPS = 1e-12
 
 
 def _sundials():
-    """FMPy's SUNDIALS bindings, plus the two CVODE calls FMPy does not bind (same library)."""
+    """FMPy's SUNDIALS bindings, plus the CVODE calls FMPy does not bind (same libraries)."""
     from fmpy import sundials as sd
-    from fmpy.sundials.libraries import sundials_cvode
+    from fmpy.sundials.libraries import sundials_core, sundials_cvode
 
     if not hasattr(sd, "CVodeSetStopTime"):
         sd.CVodeSetStopTime = sundials_cvode.CVodeSetStopTime
         sd.CVodeSetStopTime.argtypes, sd.CVodeSetStopTime.restype = [c_void_p, c_double], c_int
         sd.CVodeGetNumSteps = sundials_cvode.CVodeGetNumSteps
         sd.CVodeGetNumSteps.argtypes, sd.CVodeGetNumSteps.restype = [c_void_p, POINTER(c_int * 2)], c_int
+    if not hasattr(sd, "SUNContext_ClearErrHandlers") and hasattr(sundials_core, "SUNContext_ClearErrHandlers"):
+        sd.SUNContext_ClearErrHandlers = sundials_core.SUNContext_ClearErrHandlers
+        sd.SUNContext_ClearErrHandlers.argtypes, sd.SUNContext_ClearErrHandlers.restype = [c_void_p], c_int
     return sd
 
 
@@ -144,6 +147,7 @@ class MEIntegrator:
         self.terminated = False
         self.events = {"state": 0, "time": 0, "step": 0, "input": 0}
         self.failure: Exception | None = None
+        self.cv_message = ""  # CVODE's last error message
         self._mem = None
         self._z = np.zeros(max(1, self.nz))
 
@@ -164,6 +168,12 @@ class MEIntegrator:
         self.sd = sd
         self.ctx = sd.SUNContext()
         self._check_cv(sd.SUNContext_Create(sd.SUN_COMM_NULL, byref(self.ctx)), "SUNContext_Create")
+        if hasattr(sd, "SUNContext_ClearErrHandlers"):
+            # CVODE's messages are kept for the error this raises (``_fail``), not printed: a
+            # failure is the one line the engine reports, with CVODE's last message in it
+            self._on_cv_error = sd.SUNErrHandlerFn(self._cv_error)
+            sd.SUNContext_ClearErrHandlers(self.ctx)
+            sd.SUNContext_PushErrHandler(self.ctx, self._on_cv_error, None)
         self.y, self.abstol = sd.N_VNew_Serial(n, self.ctx), sd.N_VNew_Serial(n, self.ctx)
         self.py, self.pabstol = sd.NV_DATA_S(self.y), sd.NV_DATA_S(self.abstol)
         self.y_np = np.ctypeslib.as_array(self.py, (n,))
@@ -196,6 +206,9 @@ class MEIntegrator:
         self._check_cv(self.sd.CVodeReInit(self._mem, self.time, self.y), "CVodeReInit")
 
     # ------------------------------------------------------------ CVODE's callbacks
+
+    def _cv_error(self, line, func, file, msg, code, user_data, ctx):
+        self.cv_message = (msg or b"").decode("utf-8", "replace")
 
     def _rhs(self, t, y, ydot, user_data):
         if self.failure is not None:  # a call failed (or crashed) already: not called again in this integration
@@ -329,7 +342,7 @@ class MEIntegrator:
         if cause is not None:
             raise FMUError(f"component '{self.name}': integration failed at t = {t:.9g} s: {cause}") from None
         raise FMUError(f"component '{self.name}': CVODE failed (flag {flag}) at t = {t:.9g} s "
-                       f"(relative tolerance {self.rtol:g})")
+                       f"(relative tolerance {self.rtol:g}){f': {self.cv_message}' if self.cv_message else ''}")
 
     def _check_cv(self, flag, call):
         if flag < 0:

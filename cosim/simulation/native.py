@@ -52,6 +52,7 @@ def load(workspace) -> CDLL:
     if lib is None:
         lib = CDLL(str(library_path(workspace)))
         lib.cosim_guard_take_signal.restype = c_int
+        lib.cosim_guard_install.restype = None
         workspace.libraries[LIBRARY] = lib
         workspace.libraries.pop(_UNAVAILABLE, None)
     return lib
