@@ -18,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from fmpy import read_model_description
+
 import fmus
 from cosim import export, simulate
 from cosim.settings import Settings
@@ -25,7 +27,6 @@ from cosim.simulation import algorithms
 from cosim.simulation.instance import open_instance
 from cosim.simulation.workspace import Workspace
 from cosim.systems import build, resolve
-from fmpy import read_model_description
 from fmus.vehicles import layout
 from orchestrator.systems import vehicle_system
 
