@@ -38,8 +38,11 @@ FORMAT = "1"  # the file's layout and what the key is made of
 _HERE = Path(__file__).resolve().parent
 _SIMULATION = _HERE.parent
 # what the recording runs besides the algorithm's own classes: the stand-ins and the compiler,
-# the program's passes, the key and flattening (this package), the links and the exchange
-_SOURCES = (*sorted(_HERE.glob("*.py")), _SIMULATION / "execution.py", _SIMULATION / "algorithms.py")
+# the program's passes, the key and flattening (this package), the links and the exchange, how
+# links of other types move
+_SOURCES = (*sorted(_HERE.glob("*.py")), *(_SIMULATION / name for name in ("execution.py", "algorithms.py",
+                                                                          "typed_values.py")),
+            _SIMULATION.parent / "systems" / "variables.py")  # element names, read by the exchange order
 _source_digests: dict = {}
 
 
