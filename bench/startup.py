@@ -2,7 +2,10 @@
 
     python bench/startup.py [--repeat 3] [--compare DIR]
 
-- the floor: ``python -c "import numpy, fmpy"``, what any FMI tool in Python pays;
+- the floor: ``python -c "import numpy, fmpy"``, what any FMI tool in Python pays, and the same
+  with one OpenBLAS thread (``OPENBLAS_NUM_THREADS=1``, which `cosim` sets unless the user sets it:
+  starting the BLAS thread pool is some 0.1 s CPU of the floor that `cosim` does not pay), the
+  like-for-like floor;
 - `cosim run` of the full-vehicle SSP (10 FMUs + evaluation, every component an FMU file) for
   one step: process start, reading the archive, resolving, instantiation and initialization,
   the step, the results and metadata written; its ratio to the floor (issue 29: at most 1.5);
@@ -54,27 +57,32 @@ def main() -> None:
                         Path(tmp) / "vehicle.ssp")
         one_step = ["run", str(ssp), "--stop-time", "0.001", "-o", str(Path(tmp) / "run.parquet")]
         floor = 'python -c "import numpy, fmpy"'
+        floor_1 = f"{floor}, OPENBLAS_NUM_THREADS=1"
         run = "cosim run vehicle.ssp, one step"
         cases = {floor: ([sys.executable, "-c", "import numpy, fmpy"], None),
+                 floor_1: ([sys.executable, "-c", "import numpy, fmpy"], None),
                  run: ([cosim, *one_step], None)}
+        one_thread = dict(env, OPENBLAS_NUM_THREADS="1")
         if args.compare:  # python -m puts the working folder first on the path: the other checkout runs
             cases[f"{run}, {args.compare}"] = ([sys.executable, "-m", "orchestrator.cli", *one_step],
                                                args.compare.resolve())
         cases["cosim export (all up to date)"] = ([cosim, "export"], None)
         cases["declare EvaluationVehicle (fresh process)"] = ([sys.executable, "-c", "import fmus.evaluation_vehicle"],
                                                               None)
-        for cmd, cwd in cases.values():
-            timed(cmd, env, cwd)  # warms the caches and writes the bytecode
+        envs = {label: one_thread if label == floor_1 else env for label in cases}
+        for label, (cmd, cwd) in cases.items():
+            timed(cmd, envs[label], cwd)  # warms the caches and writes the bytecode
         times = {label: [] for label in cases}
         for _ in range(args.repeat):  # in turn, so a change in the machine's load falls on every row alike
             for label, (cmd, cwd) in cases.items():
-                times[label].append(timed(cmd, env, cwd))
+                times[label].append(timed(cmd, envs[label], cwd))
         best = {label: min(t, key=lambda r: r[1]) for label, t in times.items()}  # best CPU
         print("| start-up | wall [s] | CPU [s] | CPU / floor |")
         print("|---|---|---|---|")
         for label, (wall, cpu) in best.items():
             print(f"| {label} | {wall:.2f} | {cpu:.2f} | {cpu / best[floor][1]:.2f} |")
-        print(f"one-step `cosim run` / floor, CPU: {best[run][1] / best[floor][1]:.2f} (target at most 1.5); "
+        print(f"one-step `cosim run` / floor, CPU: {best[run][1] / best[floor][1]:.2f} (target at most 1.5), "
+              f"/ the floor with one BLAS thread: {best[run][1] / best[floor_1][1]:.2f}; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
