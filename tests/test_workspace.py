@@ -85,32 +85,39 @@ def test_a_workspace_without_a_compiler_runs_the_compiled_loop_it_is_given(quart
 
 
 def test_instances_of_one_archive_share_its_described_functions_and_stay_independent(core_fmus, tmp_path):
-    """The second instance's FMPy wrapper is a copy of the first's (the FMI functions described
-    once) with its own handle on the library: each instance keeps its own inputs, and a copy's
-    library handle closed (as after a failed instantiation) leaves the other running.  The
-    tire's force is F_static + c_t (road.z - hub.z) in contact (fmus/tire.py), so 1 mm and 2 mm
-    of deflection differ by c_t * 1 mm = 200 N."""
+    """The second instance's FMPy wrapper is a copy of the first's as it was made (the FMI
+    functions described once) with its own handle on the library and its own table of functions:
+    each instance keeps its own inputs and its own guarded calls, and one abandoned after a crash
+    (every call refused) or with its library handle closed leaves the other running.  The tire's
+    force is F_static + c_t (road.z - hub.z) in contact (fmus/tire.py), so 1 mm and 2 mm of
+    deflection differ by c_t * 1 mm = 200 N."""
     from fmpy import read_model_description
 
     from cosim.simulation.instance import open_instance
 
     path = core_fmus["Tire"]
     md = read_model_description(str(path))
-    own = Workspace(workspace.default().settings.but(cache_dir=tmp_path / "cache"))
+    own = Workspace(workspace.default().settings.but(cache_dir=tmp_path / "cache"),
+                    prebuilt=dict(workspace.default().prebuilt))
     a = open_instance("a", path, md, workspace=own)
     b = open_instance("b", path, md, workspace=own)
+    c = open_instance("c", path, md, workspace=own)
     try:
-        assert b.fmu is not a.fmu and b.fmu._functions is a.fmu._functions and b.fmu.dll is not a.fmu.dll
+        assert len({id(i.fmu) for i in (a, b, c)}) == 3 and len({id(i.fmu._functions) for i in (a, b, c)}) == 3
+        assert b.fmu.dll is not a.fmu.dll
+        assert getattr(a.fmu, "_cosim_guarded", 0) == getattr(b.fmu, "_cosim_guarded", 0)  # each guarded alike
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        for inst, deflection in ((a, 1e-3), (b, 2e-3)):
+        for inst, deflection in ((a, 1e-3), (b, 2e-3), (c, 3e-3)):
             inst.set_float64([vr["hub.z"], vr["road.z"]], [-deflection, 0.0])
             inst.exit_initialization_mode()
         f_static = float(next(v.start for v in md.modelVariables if v.name == "F_static"))
         (fa,), (fb,) = a.get_float64([vr["tire.F"]]), b.get_float64([vr["tire.F"]])
         assert fa == pytest.approx(f_static + 200.0, rel=1e-12) and fb == pytest.approx(f_static + 400.0, rel=1e-12)
         b.fmu.freeLibrary()  # b's handle only
+        c.abandon(11)  # as after a crash: every call of c's wrapper refused
         a.step(0.0, 1e-3)
         assert a.get_float64([vr["tire.F"]])[0] == pytest.approx(f_static + 200.0, rel=1e-9)  # at rest: unchanged
     finally:
         a.free()
+        c.free()
         own.close()

@@ -37,11 +37,11 @@ class WrapperPool:
     each function's signature).  A changed archive is unpacked into a new folder, so a wrapper
     found here is of the same binary.
 
-    With none free, a new wrapper of a library already wrapped is a copy of the first one made
-    (its functions, already described, shared) with a handle of its own on the library: the
-    four corners of a vehicle describe their FMU's functions once, not four times.  The first
-    one's own copy keeps a handle that is never closed, so a copy's ``freeLibrary`` (after a
-    failed instantiation) leaves the functions the others call loaded."""
+    With none free, a new wrapper of a library already wrapped is a copy of the first one as it
+    was made (the functions FMPy described, in a table of its own) with a handle of its own on
+    the library: the four corners of a vehicle describe their FMU's functions once, not four
+    times.  The first one's copy keeps a handle that is never closed, so a copy's
+    ``freeLibrary`` (after a failed instantiation) leaves the functions the others call loaded."""
 
     def __init__(self):
         self._idle: dict[tuple, list] = {}
@@ -59,16 +59,23 @@ class WrapperPool:
             fmu.instanceName = name
             return fmu
         if first is not None:
-            fmu = copy.copy(first)
-            fmu.dll = CDLL(first.dll._name)  # its own handle on the loaded library
-            fmu.instanceName = name
-            return fmu
+            return self._copy(first, name)
         fmu = cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=identifier, instanceName=name)
-        first = copy.copy(fmu)
-        first.dll = CDLL(fmu.dll._name)
+        first = self._copy(fmu, fmu.instanceName)
         with self._lock:
             self._first.setdefault(key, first)
         return fmu
+
+    @staticmethod
+    def _copy(fmu, name):
+        """A wrapper as ``fmu`` was made: its own handle on the library and its own table of
+        the (already described) functions, which the fault guard points at its guarded calls
+        and a crash replaces by refusals, for this wrapper only."""
+        twin = copy.copy(fmu)
+        twin.dll = CDLL(fmu.dll._name)
+        twin._functions = dict(fmu._functions)
+        twin.instanceName = name
+        return twin
 
     def give_back(self, fmu) -> None:
         """Keep the wrapper of a freed instance, under the key ``take`` looks it up by."""
