@@ -121,3 +121,14 @@ def test_instances_of_one_archive_share_its_described_functions_and_stay_indepen
         a.free()
         c.free()
         own.close()
+
+
+def test_a_cache_folder_that_cannot_be_made_is_named_in_one_error(quarter_car, tmp_path):
+    """The compiled loop needs somewhere to be built: a file where the cache folder should be is
+    one ExportError naming the folder, not an OSError from deep inside."""
+    blocked = tmp_path / "a-file"
+    blocked.write_text("not a folder\n")
+    own = Workspace(workspace.default().settings.but(cache_dir=blocked))
+    with pytest.raises(ExportError, match=f"cannot write to the cache folder '{blocked}' \\(COSIM_CACHE\\)"):
+        simulate(quarter_car, stop_time=0.05, record=PROBES, workspace=own)
+    own.close()

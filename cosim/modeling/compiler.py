@@ -91,7 +91,11 @@ def compile_library(files: Mapping[str, str | bytes], compile: Sequence[str], fl
     so = cache / f"{name}-{key[:16]}.so"
     if so.exists():
         return so
-    cache.mkdir(parents=True, exist_ok=True)
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file in its place, no permission, a full disk: say which folder
+        raise ExportError(f"{what or name}: cannot write to the cache folder '{cache}' (COSIM_CACHE): "
+                          f"{exc.strerror or exc}") from None
     with tempfile.TemporaryDirectory(prefix=f"cosim-{name}-") as tmp:
         src = Path(tmp)
         for file, text in files.items():
