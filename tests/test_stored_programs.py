@@ -5,6 +5,7 @@ cache, and a loaded program is the recorded one, bit for bit."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import zipfile
 from dataclasses import replace
@@ -142,3 +143,18 @@ def test_a_cache_folder_that_cannot_be_written_costs_the_recording_only(rig, loo
     blocked.write_text("not a folder\n")
     frame, flat = run(rig, blocked, loop)
     assert flat is not None and np.array_equal(frame.values, reference.values)
+
+
+def test_the_least_recently_used_programs_beyond_the_kept_number_are_removed(rig, loop, tmp_path, monkeypatch):
+    monkeypatch.setattr(stored, "KEPT", 2)
+    folder = tmp_path / PROGRAMS
+    run(rig, tmp_path, loop, ("gauss-seidel", 1e-3, True))
+    (a,) = filed(tmp_path)
+    run(rig, tmp_path, loop, ("gauss-seidel", 2e-3, True))
+    (b,) = filed(tmp_path) - {a}
+    os.utime(folder / a, ns=(1, 1))
+    os.utime(folder / b, ns=(2, 2))
+    run(rig, tmp_path, loop, ("gauss-seidel", 1e-3, True))  # a loaded: used now, b the oldest
+    run(rig, tmp_path, loop, ("gauss-seidel", 5e-3, True))  # a third program filed
+    (c,) = filed(tmp_path) - {a, b}
+    assert filed(tmp_path) == {a, c}

@@ -42,8 +42,8 @@ def _run(tmp_path, fmu_dir):
 
 
 def _shared(tmp_path) -> dict[str, tuple]:
-    """Folder name -> (inode, the manifest's modification time): what a new unpacking changes."""
-    return {p.name: (p.stat().st_ino, (p / unpacked.MANIFEST).stat().st_mtime_ns)
+    """Folder name -> (inode, a file's modification time): what a new unpacking changes."""
+    return {p.name: (p.stat().st_ino, (p / "modelDescription.xml").stat().st_mtime_ns)
             for p in (tmp_path / "cache" / "unpacked").iterdir() if not p.name.startswith(".")}
 
 
@@ -129,3 +129,31 @@ def test_an_instance_after_a_freed_one_reuses_its_loaded_library_and_runs_the_sa
     # taken, used and given back: no new wrapper was made
     assert {id(w) for w in workspace.default().wrappers.idle()} == idle
     assert first.equals(second)  # bit for bit
+
+
+def _variant(path: Path, to: Path, n: int) -> Path:
+    """The archive with one more member: other bytes (another folder), the same FMU."""
+    import zipfile
+
+    shutil.copy(path, to)
+    with zipfile.ZipFile(to, "a") as zf:
+        zf.writestr("documentation/variant.txt", f"variant {n}\n")
+    return to
+
+
+def test_the_least_recently_used_archives_beyond_the_kept_number_are_removed(tmp_path, core_fmus, monkeypatch):
+    monkeypatch.setattr(unpacked, "KEPT", 2)
+    root = tmp_path / "unpacked"
+    archives = [_variant(core_fmus["Tire"], tmp_path / f"t{n}.fmu", n) for n in range(3)]
+    keys = [unpacked.digest(a) for a in archives]
+    first = unpacked.stored(archives[0], keys[0], root)
+    unpacked.stored(archives[1], keys[1], root)
+    # used again before the third is made: the second is now the least recently used
+    manifest = Path(first) / unpacked.MANIFEST
+    os.utime(Path(root / keys[1]) / unpacked.MANIFEST, ns=(1, 1))
+    assert unpacked.stored(archives[0], keys[0], root) == first and manifest.stat().st_mtime_ns > 1
+    unpacked.stored(archives[2], keys[2], root)
+    assert sorted(p.name for p in root.iterdir()) == sorted([keys[0], keys[2]])  # nothing else, no leftovers
+    assert unpacked.intact(root / keys[0]) and unpacked.intact(root / keys[2])
+    # the removed one is unpacked again when it is needed
+    assert unpacked.intact(Path(unpacked.stored(archives[1], keys[1], root)))

@@ -10,6 +10,7 @@ a temporary name and renamed into place, so processes unpacking it at once each 
 folder or none.  A list of the files with their sizes and modification times is kept beside
 them: a folder a user damaged (a file deleted, cut short or edited) is unpacked again, and with no cache folder to write to
 (read-only, full) an archive is unpacked into a temporary folder as before, so the run works.
+The KEPT most recently used archives stay unpacked; older ones are removed when a new one is.
 
 Instances of the same archive share one folder, so they also share one loaded library, as the
 standard allows unless the FMU declares canBeInstantiatedOnlyOncePerProcess; such an FMU gets a
@@ -28,9 +29,11 @@ from pathlib import Path
 
 from fmpy import extract
 
+from ..modeling import kept
 from ..modeling.fmu_archive import content_digest
 from . import load_check
 
+KEPT = 128  # archives kept unpacked, the least recently used beyond that removed (modeling/kept.py)
 MANIFEST = ".cosim-unpacked"  # "<size> <mtime> <relative path>" of each file unpacked, written before the rename
 
 # folders whose library crashed in this process (any workspace's): never handed out again
@@ -84,6 +87,7 @@ def stored(path, key: str, root: Path) -> str:
     Raises OSError when ``root`` cannot be written."""
     folder = root / key
     if intact(folder):
+        kept.touch(folder / MANIFEST)
         return str(folder)
     root.mkdir(parents=True, exist_ok=True)
     part = Path(tempfile.mkdtemp(prefix=f".{key[:16]}.", suffix=".part", dir=root))
@@ -104,6 +108,7 @@ def stored(path, key: str, root: Path) -> str:
                 raise
     finally:
         remove(part)
+    kept.prune(root, KEPT, lambda entry: entry / MANIFEST)
     return str(folder)
 
 

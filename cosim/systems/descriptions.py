@@ -5,7 +5,8 @@ vehicle (11 FMUs), for archives that did not change.  The parsed description is 
 ``<cache>/descriptions/<sha256 of the archive>.pickle`` (the key of the unpacked folders: the
 archive's bytes), with FMPy's version, as its parser makes the objects; a file that cannot be
 read, or of another archive or FMPy, is a miss, parsed again and filed anew (under a temporary
-name, then renamed).  A cache folder that cannot be written costs the parse only."""
+name, then renamed).  A cache folder that cannot be written costs the parse only; the KEPT most
+recently used descriptions stay."""
 
 from __future__ import annotations
 
@@ -17,10 +18,12 @@ from pathlib import Path
 import fmpy
 from fmpy import read_model_description
 
+from ..modeling import kept
 from ..modeling.fmu_archive import content_digest
 from ..settings import Settings
 
 FORMAT = "1"
+KEPT = 512  # descriptions kept, the least recently used beyond that removed (modeling/kept.py)
 FOLDER = "descriptions"  # in the cache folder
 
 
@@ -41,6 +44,7 @@ def read(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None):
         with open(file, "rb") as f:
             filed, md = pickle.load(f)
         if filed == stamp:
+            kept.touch(file)
             return md
     except Exception:  # noqa: BLE001 - absent, cut short, another FMPy's classes: parsed again
         pass
@@ -56,5 +60,6 @@ def read(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None):
             Path(part).unlink(missing_ok=True)
             raise
     except OSError:
-        pass
+        return md
+    kept.prune(file.parent, KEPT)
     return md

@@ -23,7 +23,8 @@ What is filed is the flattened programs (fastloop.Flat), so a new process neithe
 flattens.  A program that the compiled loop declines (None) is kept too.  A file that cannot be read, or
 whose key differs (a damaged or foreign file), is a miss: the program is recorded again and the
 file written anew (under a temporary name, then renamed, so a reader never sees half of one).
-A cache folder that cannot be written costs the recording only."""
+A cache folder that cannot be written costs the recording only.  The KEPT most recently used
+files stay; older ones are removed when a new one is filed."""
 
 from __future__ import annotations
 
@@ -34,7 +35,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ...modeling import kept
+
 FORMAT = "1"  # the file's layout and what the key is made of
+KEPT = 256  # files kept, the least recently used beyond that removed (modeling/kept.py)
 _HERE = Path(__file__).resolve().parent
 _SIMULATION = _HERE.parent
 # what the recording runs besides the algorithm's own classes: the stand-ins and the compiler,
@@ -96,12 +100,16 @@ MISSING = object()
 
 def load(folder: Path, key: str):
     """What was filed under ``key`` (None: programs the compiled loop declines), or MISSING."""
+    file = path(folder, key)
     try:
-        with open(path(folder, key), "rb") as f:
+        with open(file, "rb") as f:
             stored_key, compiled = pickle.load(f)
     except Exception:  # noqa: BLE001 - absent, cut short, another version's classes: recorded again
         return MISSING
-    return compiled if stored_key == key else MISSING
+    if stored_key != key:
+        return MISSING
+    kept.touch(file)
+    return compiled
 
 
 def store(folder: Path, key: str, compiled) -> None:
@@ -119,4 +127,5 @@ def store(folder: Path, key: str, compiled) -> None:
             Path(part).unlink(missing_ok=True)
             raise
     except OSError:
-        pass
+        return
+    kept.prune(target.parent, KEPT)
