@@ -382,8 +382,10 @@ def build_parser():
 def main(argv=None):
     # one BLAS thread unless the user asks for more (as Dask does for its workers): the matrices here
     # are small (a linearized vehicle has tens of states), and OpenBLAS's pool, started when numpy is
-    # first imported, spins its threads for 0.1 s CPU per process, a one-step run's third
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # first imported, spins its threads for 0.1 s CPU per process, a one-step run's third.  Only
+    # before that import (the `cosim` command), so a program calling main() keeps its environment
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from cosim.errors import CosimError
 
     args = build_parser().parse_args(argv)
