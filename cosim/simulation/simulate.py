@@ -329,9 +329,13 @@ def write_results(results: pd.DataFrame | Recorded, path: str | Path) -> Path:
                                         version="2.6", write_statistics=True, writer_engine_version="V2",
                                         data_page_version="1.0")
         try:
-            writer.write_table(table)
-        finally:
-            writer.close()
+            try:
+                writer.write_table(table)
+            finally:
+                writer.close()
+        except Exception:
+            path.unlink(missing_ok=True)  # as write_table does: no half-written results file left
+            raise
     elif path.suffix == ".parquet":
         results.to_parquet(path, index=False, use_dictionary=False)
     else:
