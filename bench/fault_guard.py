@@ -1,16 +1,18 @@
 """Benchmark (run on demand, not a test): what the fault guard costs on the Python loop's path.
 
-Every FMI call the engine makes through FMPy goes through a guarded C wrapper (guard.py): one
-more argument, a sigsetjmp, two stores.  Measured in one process, guarded (the engine's native
+Every FMI call the engine makes through FMPy goes through a guarded C wrapper (guard.py): a
+sigsetjmp and two stores, and for a call that is not one of every step (guard.HOT) one more
+argument, the function's address.  Measured in one process, guarded (the engine's native
 library) against unguarded (a workspace with no C compiler, as a compiler-less worker runs),
-alternating rounds, best of the rounds:
+alternating rounds (each first in every other round), best of the rounds:
 
 - per call, on an exported QuarterCar (FMI 2.0): the engine's ``get_float64`` of one output,
   ``set_float64`` of one input and ``do_step`` (instance interface, FMPy's wrapper, ctypes);
-- the full vehicle (four corners, body, road, evaluation) on the Python loop (``fast=False``),
+- the full vehicle (four corners, body, road, evaluation) on the Python loop: Gauss-Seidel
+  (``fast=False``) and the adaptive algorithm (step doubling with rollback through FMU state),
   CPU time of one run.
 
-    python bench/fault_guard.py [--calls 20000] [--seconds 2] [--rounds 3]
+    python bench/fault_guard.py [--calls 20000] [--seconds 1] [--adaptive-seconds 0.2] [--rounds 3]
 """
 
 import argparse
@@ -58,17 +60,18 @@ def per_call(path, ws, calls):
     return guarded, times
 
 
-def vehicle_run(resolved, ws):
+def vehicle_run(resolved, ws, algorithm, stop_time):
     t0 = time.process_time()
-    simulate(resolved, algorithm=algorithms.make("gauss-seidel", H, True), record=["body.heave.a"], fast=False,
-             workspace=ws)
+    simulate(resolved, algorithm=algorithms.make(algorithm, H, True), stop_time=stop_time, record=["body.heave.a"],
+             fast=False, workspace=ws)
     return time.process_time() - t0
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=20000)
-    ap.add_argument("--seconds", type=float, default=2.0, help="simulated time of the vehicle run")
+    ap.add_argument("--seconds", type=float, default=1.0, help="simulated time of the Gauss-Seidel run")
+    ap.add_argument("--adaptive-seconds", type=float, default=0.2, help="simulated time of the adaptive run")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -79,10 +82,12 @@ def main():
         guarded = Workspace()
         bare = Workspace(Settings.from_environment().but(cc="no-such-cc", cache_dir=Path(tmp) / "none"))
         best = {}
-        for _ in range(args.rounds):
-            for label, ws in (("guarded", guarded), ("unguarded", bare)):
+        for r in range(args.rounds):
+            pair = (("guarded", guarded), ("unguarded", bare))
+            for label, ws in pair if r % 2 else pair[::-1]:  # in turn first, so neither gains by its place
                 n, times = per_call(quarter, ws, args.calls)
-                times["vehicle run"] = vehicle_run(resolved, ws)
+                times["gauss-seidel run"] = vehicle_run(resolved, ws, "gauss-seidel", args.seconds)
+                times["adaptive run"] = vehicle_run(resolved, ws, "adaptive", args.adaptive_seconds)
                 entry = best.setdefault(label, (n, {}))
                 for k, v in times.items():
                     entry[1][k] = min(entry[1].get(k, float("inf")), v)
@@ -90,7 +95,7 @@ def main():
         print(f"{'':24s}{'unguarded':>12s}{'guarded':>12s}{'cost':>12s}")
         for k in best["guarded"][1]:
             a, b = best["unguarded"][1][k], best["guarded"][1][k]
-            unit, scale = ("s CPU", 1.0) if k == "vehicle run" else ("us", 1e6)
+            unit, scale = ("s CPU", 1.0) if k.endswith(" run") else ("us", 1e6)
             print(f"{k + ' [' + unit + ']':24s}{a * scale:12.3f}{b * scale:12.3f}{(b - a) * scale:+12.3f}"
                   f" ({(b - a) / a:+.1%})")
         guarded.close()

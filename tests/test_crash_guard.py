@@ -165,9 +165,15 @@ def test_every_fmi_function_of_an_instance_goes_through_the_guard(crashing):
         try:
             functions = inst.fmu._functions
             assert len(functions) >= 30 and inst.fmu._cosim_guarded == len(functions), kind
-            for name, f in functions.items():  # the wrapper of its signature, called with the FMU's function
-                assert address(f.func) == address(getattr(lib, f"cosim_guarded_{guard.signature(f.argtypes, f.restype)}"))
-                assert f.args[0].value == address(getattr(inst.fmu.dll, name)), (kind, name)
+            for name, f in functions.items():
+                code, real = guard.signature(f.argtypes, f.restype), address(getattr(inst.fmu.dll, name))
+                if name in guard.HOT:  # a trampoline of its signature, the FMU's function in its slot
+                    slots = (c_void_p * guard.SLOTS).in_dll(lib, f"cosim_slots_{code}")
+                    k = next(k for k in range(guard.SLOTS) if address(getattr(lib, f"cosim_slot_{code}_{k}")) == address(f))
+                    assert slots[k] == real, (kind, name)
+                else:  # the wrapper of its signature, called with the FMU's function
+                    assert address(f.func) == address(getattr(lib, f"cosim_guarded_{code}"))
+                    assert f.args[0].value == real, (kind, name)
         finally:
             inst.free()
 
@@ -189,3 +195,29 @@ def test_without_a_compiler_the_python_loop_runs_unguarded_as_before(faulty, tmp
         inst.free()
     finally:
         bare.close()
+
+
+def test_a_crashed_instance_is_never_called_again_and_its_siblings_are_untouched(faulty):
+    """What the guard does once it caught a crash (here reported by hand, no fault raised): every
+    FMI call of that instance fails as the crash did, without calling the FMU (not even to free
+    it); another instance of the same library (made from the same FMPy wrapper's functions) goes on."""
+    from cosim.errors import FMUCallError
+    from cosim.simulation.instance import open_instance
+
+    path = faulty.parent / "Faulty.fmu"
+    md = fmpy.read_model_description(str(path))
+    a, b = open_instance("a", path, md), open_instance("b", path, md)
+    for inst in (a, b):
+        inst.exit_initialization_mode()
+    a.do_step(0.0, 0.01)
+    a.crashed("fmi2DoStep", 11, 0.01)
+    line = "component 'a': fmi2DoStep from t = 0.01 s crashed with signal 11 (SIGSEGV)"
+    for call in (lambda: a.get_float64([0]), lambda: a.do_step(0.01, 0.01), lambda: a.set("crash_at", 1.0)):
+        with pytest.raises(FMUCallError) as info:
+            call()
+        assert str(info.value) == line
+    a.free()
+    assert a.state == "freed"
+    b.do_step(0.0, 0.01)
+    assert b.get_float64([0]) == [0.01]
+    b.free()

@@ -350,9 +350,8 @@ class FMUInstance:
         loads a fresh copy of the library, not this one's state."""
         self.state = "crashed"
         functions = getattr(self.fmu, "_functions", None)
-        if functions is not None:
-            for name in functions:
-                functions[name] = partial(_refused, name, guard.CRASHED + sig)
+        if functions is not None:  # a new table: copies of the wrapper may share the old one
+            self.fmu._functions = {name: partial(_refused, name, guard.CRASHED + sig) for name in functions}
         self.workspace.unpacked.forget(self.path)
 
     def free(self):
