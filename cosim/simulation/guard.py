@@ -139,14 +139,6 @@ def protect(fmu, lib) -> int:
     lib.cosim_guard_install()
     if getattr(fmu, "_cosim_guarded", None) is not None:
         return fmu._cosim_guarded
-    # the workspace's pool makes wrappers of one library as copies sharing FMPy's table: they
-    # share the guarded one too (a crashed instance gets a table of its own, FMUInstance.abandon)
-    key = (id(functions), lib._name)
-    with _slots_lock:
-        kept = _tables.get(key)
-    if kept is not None and kept[0] is functions:
-        fmu._functions, fmu._cosim_guarded = kept[1], kept[2]
-        return kept[2]
     guarded, table = 0, {}
     for name, raw in functions.items():
         table[name] = raw
@@ -168,15 +160,12 @@ def protect(fmu, lib) -> int:
         call.argnames, call.argtypes, call.restype = getattr(raw, "argnames", None), raw.argtypes, raw.restype
         table[name] = call
         guarded += 1
-    with _slots_lock:
-        _tables[key] = (functions, table, guarded)  # FMPy's table kept, so its id is not reused
-    fmu._functions, fmu._cosim_guarded = table, guarded
+    fmu._functions, fmu._cosim_guarded = table, guarded  # a new table: FMPy's is left as it was
     return guarded
 
 
 _slots_lock = threading.Lock()
 _slots: dict[int, dict[int, int]] = {}  # the address of a slot table -> function address -> its slot
-_tables: dict[tuple, tuple] = {}  # (id of FMPy's table, library) -> (FMPy's table, the guarded one, how many)
 
 
 def _slot(lib, code: str, address: int) -> int | None:
