@@ -150,6 +150,7 @@ class UnpackedFMUs:
         with self._lock:
             folder = self._folders.get(key)
         if folder is not None and os.path.isdir(folder) and folder not in _untrusted:
+            kept.touch(Path(folder) / MANIFEST)  # in use: never the least recently used one
             return folder
         content = self.digest(path)
         folder = None
