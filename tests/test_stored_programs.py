@@ -6,6 +6,7 @@ cache, and a loaded program is the recorded one, bit for bit."""
 from __future__ import annotations
 
 import os
+import pickle
 import shutil
 import zipfile
 from dataclasses import replace
@@ -135,6 +136,11 @@ def test_a_damaged_program_file_is_recorded_again_and_written_anew(rig, loop, tm
     frame, _ = run(rig, tmp_path, loop)
     assert np.array_equal(frame.values, reference.values)
     assert file.read_bytes() == whole  # filed again, as recorded the first time
+    # a whole file of another key under this name (a truncated-name clash, a copied cache)
+    _, other = pickle.loads(whole)
+    file.write_bytes(pickle.dumps(("another key", other)))
+    frame, _ = run(rig, tmp_path, loop)
+    assert np.array_equal(frame.values, reference.values) and file.read_bytes() == whole
 
 
 def test_a_cache_folder_that_cannot_be_written_costs_the_recording_only(rig, loop, tmp_path):
