@@ -48,7 +48,7 @@ def versions() -> dict:
     try:  # one git process gives both the commit and the changed files
         status = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent.parent), "status",
                                  "--porcelain=v2", "--branch", "--untracked-files=no"], capture_output=True,
-                                text=True, timeout=5).stdout.splitlines()
+                                text=True, timeout=5, check=False).stdout.splitlines()
         head = next((line.split()[2] for line in status if line.startswith("# branch.oid ")), None)
         out["git"] = head if head != "(initial)" else None
         if out["git"]:  # uncommitted changes mean the commit alone does not reproduce the result

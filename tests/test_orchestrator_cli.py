@@ -62,11 +62,12 @@ def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(r
         "pyarrow": pyarrow.__version__}
     assert not {"dask", "distributed", "matplotlib"} & set(versions), versions
     git = ["git", "-C", str(ROOT)]
-    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True,
+                          check=False).stdout.strip() or None  # None: not a git checkout
     assert versions.get("git") == head
     if head:
         changed = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                                 text=True).stdout.strip()
+                                 text=True, check=True).stdout.strip()
         assert versions["git_dirty"] == bool(changed)
 
 
