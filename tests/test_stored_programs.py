@@ -38,6 +38,14 @@ def loop():
     return {fastloop.LIBRARY: fastloop.library_path(workspaces.default())}
 
 
+@pytest.fixture(autouse=True)
+def one_unpacked_folder(monkeypatch):
+    """The programs are what these tests are about: every workspace here unpacks into the process's
+    own folder (an absolute name wins over the cache folder), so the FMUs' libraries are not loaded
+    again as a new copy for each cache folder (each copy takes the fault guard's trampolines)."""
+    monkeypatch.setattr(workspaces, "UNPACKED", str(workspaces.default().settings.cache_dir / workspaces.UNPACKED))
+
+
 def fresh(cache: Path, loop) -> Workspace:
     """A workspace as a new process has it: nothing in memory, the cache folder on disk."""
     return Workspace(workspaces.default().settings.but(cache_dir=cache), prebuilt=loop)

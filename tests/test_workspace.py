@@ -124,11 +124,12 @@ def test_instances_of_one_archive_share_its_described_functions_and_stay_indepen
 
 
 def test_a_cache_folder_that_cannot_be_made_is_named_in_one_error(quarter_car, tmp_path):
-    """The compiled loop needs somewhere to be built: a file where the cache folder should be is
-    one ExportError naming the folder, not an OSError from deep inside."""
+    """The engine's native library (compiled loop, fault guard) is built in the cache folder: a
+    file where that folder should be is one ExportError naming it, not an OSError from deep
+    inside (`cosim run` prints it as its one line)."""
     blocked = tmp_path / "a-file"
     blocked.write_text("not a folder\n")
     own = Workspace(workspace.default().settings.but(cache_dir=blocked))
     with pytest.raises(ExportError, match=f"cannot write to the cache folder '{blocked}' \\(COSIM_CACHE\\)"):
-        simulate(quarter_car, stop_time=0.05, record=PROBES, workspace=own)
+        fastloop.library_path(own)  # what a run builds first in its cache folder
     own.close()
