@@ -12,11 +12,11 @@ import sys
 import textwrap
 from pathlib import Path
 
+import fmpy
+import me_fmus
 import numpy as np
 import pandas as pd
 import pytest
-import fmpy
-import me_fmus
 from fault_fmu import CRASHING_CLOCK, build, build_fmi3, system_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -221,3 +221,26 @@ def test_a_crashed_instance_is_never_called_again_and_its_siblings_are_untouched
     b.do_step(0.0, 0.01)
     assert b.get_float64([0]) == [0.01]
     b.free()
+
+
+def test_a_fault_in_python_called_back_from_the_compiled_loop_is_not_taken_for_the_fmus(crashing, tmp_path):
+    """The compiled loop steps a Model Exchange FMU through a callback into Python (CVODE over its
+    calls): the loop's guard is lifted there, so a segfault in that Python code (here made on
+    purpose in the integrator's step, the FMU itself sound) goes to faulthandler and ends the
+    process, instead of being reported as a crash of the FMU with the interpreter jumped out of."""
+    system = system_file(tmp_path, crashing["me2"], algorithm="jacobi")
+    res = python("""
+        import ctypes, faulthandler, sys
+        faulthandler.enable()
+        from cosim.simulation import model_exchange
+        advance = model_exchange.MEIntegrator.advance
+        def faulting(self, t, h):
+            if t >= 0.05:
+                ctypes.string_at(0)
+            return advance(self, t, h)
+        model_exchange.MEIntegrator.advance = faulting
+        from cosim.simulation.simulate import simulate
+        simulate(sys.argv[1])
+    """, system)
+    assert res.returncode == -11, (res.returncode, res.stderr)
+    assert "Fatal Python error: Segmentation fault" in res.stderr and "faulting" in res.stderr

@@ -63,3 +63,13 @@ int cosim_guard_take_signal(void) {
     cosim_guard_signal = 0;
     return sig;
 }
+
+/* Replace this thread's jump point by `jump` (NULL: none) and return the one there was: Python
+ * code a guarded run calls back (a Model Exchange FMU's step from the compiled loop) runs with
+ * none, so a fault in it, not in an FMU, goes to the previous handler as any fault outside an FMU
+ * call does; the FMU calls it makes are guarded on their own. */
+void *cosim_guard_swap(void *jump) {
+    void *was = cosim_guard_jump;
+    cosim_guard_jump = jump;
+    return was;
+}

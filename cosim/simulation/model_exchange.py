@@ -28,7 +28,7 @@ from ctypes import POINTER, byref, c_double, c_int, c_void_p
 import numpy as np
 
 from ..errors import FMUError
-from . import guard
+from . import guard, native
 from .instance_base import StepResult
 
 # a time event within this of the communication point (relative to the time scale) is at it
@@ -475,12 +475,17 @@ class SteppedModelExchange:
 
     def _loop_step(self, t, h):
         """A step the compiled loop asks for; None after a failure, whose message is logged for
-        the error the loop's caller raises."""
+        the error the loop's caller raises.  The loop's fault guard is lifted meanwhile: this is
+        Python and CVODE, not the FMU (whose calls are guarded each on their own)."""
+        lib = native.guarded_calls(self.workspace)  # the loop's own library: the one it runs from
+        outer = lib.cosim_guard_swap(None)
         try:
             return self.do_step(t, h)
         except FMUError as exc:
             self._record(3, b"error", str(exc).encode())
             return None
+        finally:
+            lib.cosim_guard_swap(outer)
 
 
 _classes: dict = {}

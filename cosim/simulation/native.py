@@ -8,7 +8,7 @@ step (a Model Exchange FMU's integrator) guarded on its own."""
 from __future__ import annotations
 
 import logging
-from ctypes import CDLL, c_int
+from ctypes import CDLL, c_int, c_void_p
 from pathlib import Path
 
 import fmpy
@@ -53,6 +53,7 @@ def load(workspace) -> CDLL:
         lib = CDLL(str(library_path(workspace)))
         lib.cosim_guard_take_signal.restype = c_int
         lib.cosim_guard_install.restype = None
+        lib.cosim_guard_swap.argtypes, lib.cosim_guard_swap.restype = [c_void_p], c_void_p
         workspace.libraries[LIBRARY] = lib
         workspace.libraries.pop(_UNAVAILABLE, None)
     return lib
