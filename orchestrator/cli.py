@@ -410,5 +410,29 @@ def main(argv=None):
         return 70  # EX_SOFTWARE: apart from a refused input (2)
 
 
+def command(argv=None):
+    """The `cosim` executable: main(), then the process ends without the interpreter tearing down
+    every module and object (numpy, pyarrow, the FMUs' libraries: 0.05 s CPU after a one-step run,
+    measured with os.times) once its output is flushed and the exit handlers (atexit, weakref.finalize:
+    temporary folders, logging) have run.  With a thread still running, or output that cannot be
+    flushed, it exits the ordinary way."""
+    import atexit
+    import threading
+
+    code = main(argv)
+    code = 0 if code is None else code
+    if threading.active_count() > 1:
+        sys.exit(code)
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe, say: Python's own exit reports it
+        sys.exit(code)
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    command()

@@ -71,6 +71,34 @@ def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(r
         assert versions["git_dirty"] == bool(changed)
 
 
+EXIT_CHILD = """
+import atexit, sys, weakref
+from orchestrator import cli
+atexit.register(print, "atexit handler ran")
+class Held: pass
+held = Held()
+weakref.finalize(held, print, "finalizer ran")
+cli.command(sys.argv[1:])
+"""
+
+
+@pytest.mark.parametrize("args, code", [(("run", SYSTEM, "--stop-time", "0.01", "--record", "car.travel"), 0),
+                                        (("run", "no-such-system.toml"), 2)])
+def test_the_cosim_command_exits_with_mains_code_after_its_output_and_exit_handlers(tmp_path, args, code):
+    """cli.command (the `cosim` executable) skips the interpreter's teardown: the exit code is
+    main()'s, everything printed arrives, the exit handlers and finalizers (temporary folders) run."""
+    out = tmp_path / "r.csv"
+    proc = subprocess.run([sys.executable, "-c", EXIT_CHILD, *map(str, args), "-o", str(out)], capture_output=True,
+                          text=True, cwd=ROOT, timeout=600, check=False)
+    assert proc.returncode == code, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert sorted(lines[-2:]) == ["atexit handler ran", "finalizer ran"], lines  # printed by the handlers
+    if code == 0:
+        assert lines[0].startswith(f"{out}: 11 rows x 1 signals") and len(pd.read_csv(out)) == 11
+    else:
+        assert "no-such-system.toml" in proc.stderr and not out.exists()
+
+
 def test_the_written_system_reruns_to_the_same_results(run_dir, tmp_path):
     out, _ = run_dir
     res = cosim("run", out / "r.system.toml", "-o", tmp_path / "again.csv")
