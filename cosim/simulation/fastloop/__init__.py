@@ -258,8 +258,13 @@ def _stored_or_recorded(ex, algorithm, probed, structure, ranges) -> Flat | None
     filed = stored.key(structure, ranges, archives, [algorithm, algorithm.extrapolation, *(s.fmu for s in slaves)])
     folder = ex.workspace.settings.cache_dir / PROGRAMS
     found = stored.load(folder, filed)
+    if found is None:
+        return None
     if found is not stored.MISSING:
-        return None if found is None else Flat.from_plain(found)
+        try:
+            return Flat.from_plain(found)
+        except (TypeError, ValueError):  # not the layout this code files: recorded again
+            pass
     compiled = compile_algorithm(ex, algorithm, probed, dict(ranges))
     flat = None if compiled is None else _flat(compiled, slaves)
     stored.store(folder, filed, None if flat is None else flat.plain())
