@@ -100,13 +100,13 @@ def test_a_change_in_each_input_of_the_recording_files_a_new_program_with_the_un
     other_fmu = build(load_system(QUARTER_CAR), rig.fmus["tire"].parent)
     other_fmu.components["tire"].fmu = str(_changed_archive(rig.fmus["tire"], tmp_path / "Tire.fmu"))
     variants = {
-        "the algorithm": dict(algorithm=("jacobi", 1e-3, True)),
-        "its extrapolation": dict(algorithm=("gauss-seidel", 1e-3, False)),
-        "the step": dict(algorithm=("gauss-seidel", 2e-3, True)),
-        "the recorded components": dict(record=("tire.tire.F",)),
-        "a step multiple": dict(system=resolve(build(multirate, rig.fmus["car"].parent))),
-        "a connection's factor": dict(system=resolve(build(scaled, rig.fmus["car"].parent))),
-        "an FMU's archive": dict(system=resolve(other_fmu)),
+        "the algorithm": {"algorithm": ("jacobi", 1e-3, True)},
+        "its extrapolation": {"algorithm": ("gauss-seidel", 1e-3, False)},
+        "the step": {"algorithm": ("gauss-seidel", 2e-3, True)},
+        "the recorded components": {"record": ("tire.tire.F",)},
+        "a step multiple": {"system": resolve(build(multirate, rig.fmus["car"].parent))},
+        "a connection's factor": {"system": resolve(build(scaled, rig.fmus["car"].parent))},
+        "an FMU's archive": {"system": resolve(other_fmu)},
     }
     run(rig, cache, loop, base)
     known = filed(cache)

@@ -8,8 +8,9 @@ every `cosim run`).  Now an archive is unpacked into ``<cache>/unpacked/<sha256 
 a sweep worker's copy, shares one folder, and a changed one never reads the other's), made under
 a temporary name and renamed into place, so processes unpacking it at once each see a whole
 folder or none.  A list of the files with their sizes and modification times is kept beside
-them: a folder a user damaged (a file deleted, cut short or edited) is unpacked again, and with no cache folder to write to
-(read-only, full) an archive is unpacked into a temporary folder as before, so the run works.
+them: a folder a user damaged (a file deleted, cut short or edited) is unpacked again, and
+with no cache folder to write to (read-only, full) an archive is unpacked into a temporary
+folder as before, so the run works.
 The KEPT most recently used archives stay unpacked; older ones are removed when a new one is.
 
 Instances of the same archive share one folder, so they also share one loaded library, as the
@@ -95,12 +96,13 @@ def stored(path, key: str, root: Path) -> str:
         extract(str(path), unzipdir=part)
         (part / MANIFEST).write_text("".join(f"{line}\n" for line in _files(part)))
         if folder.exists():  # damaged: moved aside first (a library loaded from it stays mapped)
+            aside = Path(tempfile.mkdtemp(prefix=f".{key[:16]}.", suffix=".damaged", dir=root))
             try:
-                aside = Path(tempfile.mkdtemp(prefix=f".{key[:16]}.", suffix=".damaged", dir=root))
                 os.replace(folder, aside / "folder")
-                remove(aside)
             except OSError:
                 pass  # another process moved it already
+            finally:
+                remove(aside)
         try:
             os.rename(part, folder)
         except OSError:  # another process renamed its own first: the same bytes

@@ -46,7 +46,7 @@ def read(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None):
         if filed == stamp:
             kept.touch(file)
             return md
-    except Exception:  # noqa: BLE001 - absent, cut short, another FMPy's classes: parsed again
+    except Exception:  # noqa: BLE001, S110 - absent, cut short, another FMPy's classes: parsed again
         pass
     md = read_model_description(str(path))
     try:

@@ -233,7 +233,7 @@ class Flat(NamedTuple):
         return (*self[:2], (len(self.table), bytes(self.table)), *self[3:])
 
     @classmethod
-    def from_plain(cls, fields) -> "Flat":
+    def from_plain(cls, fields) -> Flat:
         n_prologue, n_period, (n_ops, data), *rest = fields
         return cls(n_prologue, n_period, (LoopOp * n_ops).from_buffer_copy(data), *rest)
 
