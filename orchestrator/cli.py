@@ -426,11 +426,14 @@ def command(argv=None):
     try:
         sys.stdout.flush()
         sys.stderr.flush()
-        atexit._run_exitfuncs()
-        sys.stdout.flush()
-        sys.stderr.flush()
     except (OSError, ValueError):  # a closed pipe, say: Python's own exit reports it
         sys.exit(code)
+    atexit._run_exitfuncs()  # once: from here on the process only ends
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
     os._exit(code)
 
 
