@@ -148,7 +148,7 @@ def _sweep(args):
         return 2
     t0 = time.perf_counter()
     table = sweep.run_sweep(args.system, plan, args.output, workers=args.workers, scheduler=_scheduler(args),
-                            retry_failed=args.retry_failed)
+                            retry_failed=args.retry_failed, restart=args.restart)
     failed = table[table["status"] != "ok"]
     print(f"{args.output}: {len(table)} points, {len(failed)} failed ({time.perf_counter() - t0:.1f} s); "
           f"table in {Path(args.output) / 'criteria.csv'}")
@@ -164,7 +164,8 @@ def _optimize(args):
     if not Path(args.system).is_file():
         print(f"cosim: {args.system}: no such system file", file=sys.stderr)
         return 2
-    res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=_scheduler(args))
+    res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=_scheduler(args),
+                            restart=args.restart)
     at = ", ".join(f"{k} = {v:.6g}" for k, v in res.x.items())
     print(f"{args.output}: {problem.objective} = {res.row[problem.objective]:.6g} at {at} "
           f"({'feasible' if res.feasible else 'INFEASIBLE'}, {'converged' if res.converged else 'NOT converged'}, "
@@ -356,17 +357,21 @@ def build_parser():
     w.add_argument("system", help="system file")
     w.add_argument("sweep", help="sweep file (TOML: [sweep], [parameters], [variants.NAME])")
     w.add_argument("-o", "--output", default="results/sweep", help="results folder (default results/sweep); "
-                   "rerun to resume: finished points are kept")
+                   "rerun to resume: finished points are kept (only for the same system and sweep)")
     _cluster_options(w)
     w.add_argument("--retry-failed", action="store_true", help="rerun points that failed before")
+    w.add_argument("--restart", action="store_true", help="remove the folder's sweep results first and compute "
+                   "every point again (a folder of another system or sweep is otherwise refused)")
     op = command("optimize", _optimize, "minimize a criterion over bounded parameters (differential evolution "
                  "on Dask); exit 3 if not converged or infeasible")
     op.add_argument("system", help="system file")
     op.add_argument("optimization", help="optimization file (TOML: [optimize], [parameters], [fixed], "
                     "[constraints], [reference])")
     op.add_argument("-o", "--output", default="results/optimize", help="results folder (default results/optimize); "
-                    "rerun to resume: evaluated points are kept")
+                    "rerun to resume: evaluated points are kept (only for the same system and problem)")
     _cluster_options(op)
+    op.add_argument("--restart", action="store_true", help="remove the folder's results first and evaluate "
+                    "every point again (a folder of another system or problem is otherwise refused)")
     cv = command("convert", _convert, "write a system file in the other form: TOML as SSP or SSP as TOML")
     cv.add_argument("system", help="system file (.toml, .ssp or SSD)")
     cv.add_argument("-o", "--output", required=True, help="the file to write, FILE.ssp or FILE.toml")

@@ -9,7 +9,9 @@ rank behind feasible ones of similar objective; the reported optimum says whethe
 
 Every evaluated point is kept as in a sweep (``points/``, ``signals/``, ``criteria.csv`` with
 its role: reference, evolution or grid, and its generation). A rerun of the same files resumes:
-the optimizer, seeded, proposes the same points and finds them done.
+the optimizer, seeded, proposes the same points and finds them done. Only the same files on the
+same system resume (orchestrator.fingerprint: a folder of another system, problem or optimizer
+setting is refused with what differs; ``restart=True``, ``--restart``, computes it anew).
 
 The criteria come from time-domain simulation (``TimeDomain``). A faster objective (spectral
 RMS from a frequency-domain analysis of the linearized system, say) plugs in as another
@@ -30,7 +32,7 @@ import pandas as pd
 
 from cosim.errors import CosimError
 
-from . import metadata, study_check, sweep_store
+from . import fingerprint, metadata, study_check, sweep_store
 from .optimize_file import REFERENCE, Problem
 from .run import prepare
 from .sweep import Evaluator, row, start_client
@@ -228,23 +230,32 @@ class Optimization:
 
 
 def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, scheduler=None,
-             client=None, stream=None) -> Outcome:
+             client=None, stream=None, restart: bool = False) -> Outcome:
     """Run the optimization into ``out`` (resumes there) and write its tables, figures and page.
 
     The problem is checked against the system first (orchestrator.study_check): its names,
     values, bounds, objective and constraints; one that does not fit raises StudyCheckError
-    naming every problem before a worker starts or ``out`` is made."""
+    naming every problem before a worker starts or ``out`` is made. A folder that holds the
+    results of another system or problem raises ResumeError (orchestrator.fingerprint) before
+    anything in it changes; ``restart=True`` removes its results (once the client is up) and
+    evaluates every point again."""
     from . import optimize_report
 
     system, source = prepare(system)
     study_check.check_optimization(system, problem)
     out = Path(out)
+    mark = fingerprint.of_optimization(system, problem)
+    if not restart:
+        fingerprint.check(out, mark)
     own = client is None
     cluster = None
     if own:  # before the folder is made: a scheduler that cannot run the points leaves nothing behind
         client, cluster = start_client(scheduler, workers)
     try:
+        if restart:
+            fingerprint.clear(out)
         out.mkdir(parents=True, exist_ok=True)
+        fingerprint.write(out, mark)  # before any result
         evaluator = TimeDomain(system, problem, out, client)
         outcome = Optimization(problem, evaluator, stream).run()
     finally:

@@ -10,6 +10,8 @@ tasks is in flight, so the client's memory does not grow with the number of poin
     points/, signals/            the dataset (parts of many points each)
     criteria.parquet, criteria.csv   one row per point: swept values, status, scalar criteria
     sweep.json                   the sweep's points and options, the system hash, the shipped FMUs
+    fingerprint.json             what determines the results (orchestrator.fingerprint): a rerun
+                                 resumes only when its own fingerprint is the same
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import metadata, shipping, study_check, sweep_faults, sweep_store
+from . import fingerprint, metadata, shipping, study_check, sweep_faults, sweep_store
 from .cluster import Scheduler, connect, local_cluster, wait_for_workers
 from .progress import Bar
 from .run import prepare
@@ -196,7 +198,7 @@ def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | No
 def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, scheduler=None,
               retry_failed: bool = False, progress: bool = True, client=None, chunk=None,
               flush_points: int = 1000, flush_seconds: float = 10.0, stats: dict | None = None,
-              check: bool = True) -> pd.DataFrame:
+              check: bool = True, restart: bool = False) -> pd.DataFrame:
     """Run the points not yet finished in ``out``; returns the criteria table of all points.
 
     The sweep is checked against the system first (orchestrator.study_check): a file that does
@@ -204,14 +206,22 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
     made. ``check=False`` runs the points as given; a worker then refuses a bad value as that
     point's failure.
 
+    A folder that holds results is resumed only when they are of this system and sweep (the same
+    fingerprint, orchestrator.fingerprint); otherwise ResumeError names what differs, before
+    anything in ``out`` is read, moved or written. ``restart=True`` removes the sweep's results
+    from ``out`` (once the client is up) and computes every point again.
+
     ``stats``, when given, receives the client's own cost: ``points``, ``bookkeeping_s`` (time in
     writing and counting finished points), ``pack_s`` (export, hashing, scatter) and ``run_s``."""
     out = Path(out)
     system, source = prepare(system)
     if check:
         study_check.check_sweep(system, sweep)
+    mark = fingerprint.of_sweep(system, sweep)
+    if not restart:
+        fingerprint.check(out, mark)
     done = {}
-    if out.is_dir():
+    if out.is_dir() and not restart:
         sweep_store.quarantine(out)  # a damaged part's points are not finished: they run again
         done = sweep_store.finished(out)
     todo = [p for p in sweep.points if p.id not in done or (retry_failed and done[p.id] != "ok")]
@@ -225,7 +235,10 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
     if own:  # before the folder is made: a scheduler that cannot run the points leaves nothing behind
         client, cluster = start_client(scheduler, workers)
     try:
+        if restart:
+            fingerprint.clear(out)
         out.mkdir(parents=True, exist_ok=True)
+        fingerprint.write(out, mark)  # before any result: a folder with results has its fingerprint
         models = {str(v) for p in todo for k, v in p.overrides.items() if k.endswith(".model")}
         values = {v for p in todo for v in p.overrides.values() if isinstance(v, str)}
         t_pack = time.perf_counter()

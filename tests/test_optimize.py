@@ -6,6 +6,7 @@ resumes without simulating; the penalty is what the docs say; bad files are name
 from __future__ import annotations
 
 import io
+import json
 import tomllib
 
 import pandas as pd
@@ -88,6 +89,40 @@ def test_a_rerun_resumes_without_simulating(optimized, client):
     again = optimize.optimize(SYSTEM, problem(), out, client=client, stream=io.StringIO())
     assert sweep_store.parts(out, "points") == parts  # nothing new was written
     assert again.x == res.x and again.fitness == res.fitness
+
+
+@pytest.mark.parametrize("change, said", [
+    ({"penalty": 20.0}, "the optimization differs (optimizer.penalty 10.0 then, 20.0 now)"),
+    ({"stop_time": 3.0}, "the optimization differs (options.stop_time 2.0 then, 3.0 now)"),
+])
+def test_a_rerun_of_another_problem_is_refused_in_one_line_and_the_folder_untouched(optimized, change, said,
+                                                                                    tmp_path):
+    out, _, _ = optimized
+    before = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()}
+    data = tomllib.loads((ROOT / "systems" / "lev_split_carrier_optimize.toml").read_text())
+    data["optimize"].update({"stop_time": 2.0, "popsize": 4, "maxiter": 4, "grid": 3, **change})
+    (tmp_path / "o.toml").write_text(toml_text(data))
+    assert optimize_file.read(tmp_path / "o.toml").objective == problem().objective
+    res = cosim("optimize", SYSTEM, tmp_path / "o.toml", "-o", out)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert lines[0].startswith(f"cosim: {out}: holds results of another optimization: ") and said in lines[0], lines
+    assert "--restart" in lines[0]
+    assert {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()} == before
+
+
+def toml_text(data: dict) -> str:
+    """The optimization file of ``data`` (tables of scalars and inline tables)."""
+    def value(v):
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return json.dumps(v)
+
+    lines = []
+    for table, body in data.items():
+        lines.append(f"[{table}]")
+        lines += [f'"{k}" = {value(v)}' for k, v in body.items()]
+    return "\n".join(lines) + "\n"
 
 
 def test_an_objective_that_is_not_a_criterion_is_named_before_anything_runs(client, tmp_path):

@@ -68,7 +68,7 @@ def test_the_results_are_one_parquet_dataset_of_parts_not_files_per_point(swept)
     folder, _ = swept
     out = folder / "out"
     assert {p.name for p in out.iterdir()} - {"report"} == {"criteria.csv", "criteria.parquet", "points", "signals",
-                                                            "sweep.json"}
+                                                            "sweep.json", "fingerprint.json"}
     assert all(p.name.startswith("part-") for kind in ("points", "signals") for p in (out / kind).iterdir())
     points = ds.dataset(out / "points", format="parquet").to_table().to_pandas()
     signals = ds.dataset(out / "signals", format="parquet").to_table().to_pandas()

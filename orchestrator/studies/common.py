@@ -45,7 +45,13 @@ def format_table(frame: pd.DataFrame, title: str) -> str:
 def sweep(system, out: Path, workers, *, variants: dict, parameters: dict | None = None, stop_time=None,
           record=(), step_size=None, client=None):
     """The study's runs as a Dask sweep: ``variants`` (name -> overrides) crossed with a grid of
-    ``parameters``; returns the criteria table (resumable like `cosim sweep`)."""
+    ``parameters``; returns the criteria table.
+
+    A rerun of the study reuses a folder whose results are of the same system and sweep (the
+    same fingerprint: resumed where it stopped, nothing run again when it is complete) and
+    computes anew one of another (a model, a parameter, the duration changed since), saying so
+    in a line: a study's folder holds what the study computes now, never an earlier model's."""
+    from ..fingerprint import ResumeError
     from ..sweep import run_sweep
     from ..sweep_file import expand
 
@@ -56,7 +62,11 @@ def sweep(system, out: Path, workers, *, variants: dict, parameters: dict | None
     if step_size:
         data["sweep"]["step_size"] = step_size
     plan = expand(data)
-    return run_sweep(system, plan, out, workers=workers or 2, client=client)
+    try:
+        return run_sweep(system, plan, out, workers=workers or 2, client=client)
+    except ResumeError as exc:
+        print(f"{out}: {exc.reason}: computing it anew", flush=True)
+        return run_sweep(system, plan, out, workers=workers or 2, client=client, restart=True)
 
 
 def shared_client(workers):
