@@ -38,7 +38,7 @@ FILE = "fingerprint.json"
 FORMAT = 1  # what the fingerprint is made of; a folder of another format is not resumed
 EVALUATION = "eval"  # the component whose outputs are the criteria (orchestrator.sweep_worker)
 NOT_IN_RESULT = {"point_timeout"}
-_ROOT = Path(__file__).resolve().parents[1]
+_ROOT = Path(__file__).resolve().parents[1]  # where cosim/ and orchestrator/ are (a checkout, site-packages)
 _CODE = ("cosim/simulation", "cosim/systems", "orchestrator/shipping.py", "orchestrator/overrides.py")
 _CRITERIA_CODE = ("orchestrator/sweep_worker.py",)
 # what a sweep or an optimization writes in its folder: what --restart removes, and what counts
