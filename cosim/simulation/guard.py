@@ -118,12 +118,13 @@ def calls_source() -> str:
         params = ", ".join(f"{t}{'' if t.endswith('*') else ' '}a{k}" for k, t in enumerate(args))
         names = ", ".join(f"a{k}" for k in range(len(args)))
         fn_type = f"{result} (*)({', '.join(args) or 'void'})"
-        out.append(f"{result} cosim_guarded_{code}(void *fn{', ' if params else ''}{params}) {{\n"
+        out.append(f"__attribute__((noinline)) {result} cosim_guarded_{code}(void *fn{', ' if params else ''}{params}) {{\n"
                    f"    {_body(result, f'(({fn_type})fn)({names})')}\n}}\n\n")
-        if code in hot:
+        if code in hot:  # each a jump to the wrapper with its slot's function: one guard, written once
+            ret = "" if result == "void" else "return "
             out.append(f"void *cosim_slots_{code}[{SLOTS}];\n"
                        f"#define SLOT(k) {result} cosim_slot_{code}_##k({params or 'void'}) {{ "
-                       f"{_body(result, f'(({fn_type})cosim_slots_{code}[k])({names})')} }}\n"
+                       f"{ret}cosim_guarded_{code}(cosim_slots_{code}[k]{', ' if names else ''}{names}); }}\n"
                        + "".join(f"SLOT({k})\n" for k in range(SLOTS)) + "#undef SLOT\n\n")
     return "".join(out)
 
