@@ -6,8 +6,9 @@ argument, the function's address.  Measured in one process, guarded (the engine'
 library) against unguarded (a workspace with no C compiler, as a compiler-less worker runs),
 alternating rounds (each first in every other round), best of the rounds:
 
-- per call, on an exported QuarterCar (FMI 2.0): the engine's ``get_float64`` of one output,
-  ``set_float64`` of one input and ``do_step`` (instance interface, FMPy's wrapper, ctypes);
+- per call (CPU time, so a loaded machine's waiting is left out), on an exported QuarterCar
+  (FMI 2.0): the engine's ``get_float64`` of one output, ``set_float64`` of one input and
+  ``do_step`` (instance interface, FMPy's wrapper, ctypes);
 - the full vehicle (four corners, body, road, evaluation) on the Python loop: Gauss-Seidel
   (``fast=False``) and the adaptive algorithm (step doubling with rollback through FMU state),
   CPU time of one run.
@@ -44,18 +45,18 @@ def per_call(path, ws, calls):
     inst.exit_initialization_mode()
     guarded = getattr(inst.fmu, "_cosim_guarded", 0)
     times = {}
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(calls):
         inst.get_float64([out])
-    times["get_float64"] = (time.perf_counter() - t0) / calls
-    t0 = time.perf_counter()
+    times["get_float64"] = (time.process_time() - t0) / calls
+    t0 = time.process_time()
     for _ in range(calls):
         inst.set_float64([inp], [0.0])
-    times["set_float64"] = (time.perf_counter() - t0) / calls
-    t0 = time.perf_counter()
+    times["set_float64"] = (time.process_time() - t0) / calls
+    t0 = time.process_time()
     for n in range(calls):
         inst.do_step(n * H, H)
-    times["do_step"] = (time.perf_counter() - t0) / calls
+    times["do_step"] = (time.process_time() - t0) / calls
     inst.free()
     return guarded, times
 
