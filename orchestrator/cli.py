@@ -419,14 +419,15 @@ def command(argv=None):
     """The `cosim` executable: main(), then the process ends without the interpreter tearing down
     every module and object (numpy, pyarrow, the FMUs' libraries: 0.05 s CPU after a one-step run,
     measured with os.times) once its output is flushed and the exit handlers (atexit, weakref.finalize:
-    temporary folders, logging) have run.  With a thread still running, or output that cannot be
-    flushed, it exits the ordinary way."""
+    temporary folders, logging) have run.  With a thread still running, a profiler or tracer
+    attached (it reports after the program), or output that cannot be flushed, it exits the
+    ordinary way, as `python -m orchestrator.cli` always does."""
     import atexit
     import threading
 
     code = main(argv)
     code = 0 if code is None else code
-    if threading.active_count() > 1:
+    if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(code)
     try:
         sys.stdout.flush()
@@ -442,5 +443,5 @@ def command(argv=None):
     os._exit(code)
 
 
-if __name__ == "__main__":
-    command()
+if __name__ == "__main__":  # python -m orchestrator.cli: the ordinary exit, for what runs it (cProfile, -m pdb)
+    sys.exit(main())
