@@ -478,14 +478,15 @@ class SteppedModelExchange:
         the error the loop's caller raises.  The loop's fault guard is lifted meanwhile: this is
         Python and CVODE, not the FMU (whose calls are guarded each on their own)."""
         lib = native.guarded_calls(self.workspace)  # the loop's own library: the one it runs from
-        outer = lib.cosim_guard_swap(None)
+        outer = lib.cosim_guard_swap(None) if lib is not None else None
         try:
             return self.do_step(t, h)
         except FMUError as exc:
             self._record(3, b"error", str(exc).encode())
             return None
         finally:
-            lib.cosim_guard_swap(outer)
+            if lib is not None:
+                lib.cosim_guard_swap(outer)
 
 
 _classes: dict = {}
