@@ -5,6 +5,7 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
 from fmpy import read_model_description
 
 from cosim.modeling import fmu_build, registry, source_key
@@ -137,6 +138,36 @@ def test_the_source_key_holds_no_path(tmp_path):
     assert source_key.of_file(tmp_path / "two" / "osc.py", "model") == one
     (tmp_path / "two" / "osc.py").write_text((tmp_path / "two" / "osc.py").read_text() + "\n")
     assert source_key.of_file(tmp_path / "two" / "osc.py", "model") != one
+
+
+def test_parsed_imports_are_kept_across_processes_only_for_the_same_content(tmp_path, monkeypatch):
+    """The imports a key follows are parsed once per module content and kept in the cache folder: a
+    fresh process (here: the in-process memos cleared) gets the same key without parsing, and a
+    file edited to import one more helper is parsed anew, the helper then in its key."""
+    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+
+    def fresh_process():
+        source_key._store.cache_clear()
+        source_key._parsed_imports.cache_clear()
+
+    fresh_process()
+    try:
+        _, helper = _user_model(tmp_path)
+        model = tmp_path / "osc.py"
+        cold = source_key.of_file(model, "model")
+        assert (tmp_path / "cache" / "source_imports.pickle").is_file()
+        fresh_process()
+        parse = source_key._parse_imports
+        monkeypatch.setattr(source_key, "_parse_imports", lambda *a: pytest.fail(f"parsed {a[1]} again"))
+        assert source_key.of_file(model, "model") == cold
+        monkeypatch.setattr(source_key, "_parse_imports", parse)
+        (tmp_path / "extra_helper.py").write_text("DAMPING = 0.1\n")
+        helper.write_text(helper.read_text() + "import extra_helper  # noqa: F401\n")
+        fresh_process()
+        assert tmp_path / "extra_helper.py" in source_key.file_closure(model)
+        assert source_key.of_file(model, "model") != cold
+    finally:
+        fresh_process()  # the other tests' processes keep their own cache folder
 
 
 def test_a_registered_model_in_its_cache_needs_no_sympy(fmu_dir, core_fmus):

@@ -19,11 +19,15 @@ import ast
 import hashlib
 import importlib.util
 import os
+import pickle
+import sys
+import tempfile
 from functools import lru_cache
 from importlib.machinery import PathFinder
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from ..settings import Settings
 from ..version import __version__
 
 # the framework modules whose import closure declares a model and generates its sources
@@ -54,9 +58,62 @@ def _imports(path: Path, module: str) -> set[str]:
     return _parsed_imports(path, module, path.stat().st_mtime_ns)
 
 
+class _ParsedStore:
+    """What each module imports, by the sha256 of its name and content, kept across processes in
+    ``<cache>/source_imports.pickle``: parsing the framework's modules (some 50) took 0.15 s CPU of
+    every process that checks an FMU is up to date.  A damaged or unreadable file is parsed anew,
+    an unwritable cache only parses."""
+
+    FORMAT = 1
+    KEEP = 4000  # entries; past that only what this process used is kept (old versions of edited files)
+
+    def __init__(self):
+        self.path = Settings.from_environment().cache_dir / "source_imports.pickle"
+        try:
+            with open(self.path, "rb") as f:
+                stored = pickle.load(f)
+            self.names = stored["names"] if stored.get("format") == self.FORMAT else {}
+        except Exception:  # absent, damaged or of another format: parse
+            self.names = {}
+        self.used, self.new = set(), False
+
+    def key(self, module: str, data: bytes) -> str:
+        return hashlib.sha256(f"{self.FORMAT} {sys.version_info[:2]} {module}\n".encode() + data).hexdigest()
+
+    def save(self) -> None:
+        if not self.new:
+            return
+        names = self.names if len(self.names) <= self.KEEP else {k: self.names[k] for k in self.used}
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=self.path.parent, prefix=".source_imports.", delete=False) as f:
+                pickle.dump({"format": self.FORMAT, "names": names}, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(f.name, self.path)  # whole or not at all, whoever writes last
+            self.new = False
+        except OSError:
+            pass
+
+
+@lru_cache(maxsize=1)
+def _store() -> _ParsedStore:
+    return _ParsedStore()
+
+
 @lru_cache(maxsize=None)  # the models of a package share most of their modules
 def _parsed_imports(path: Path, module: str, mtime_ns: int) -> frozenset[str]:
-    tree = ast.parse(path.read_bytes(), str(path))
+    data = path.read_bytes()
+    store = _store()
+    key = store.key(module, data)
+    store.used.add(key)
+    names = store.names.get(key)
+    if names is None:
+        names = store.names[key] = _parse_imports(data, path, module)
+        store.new = True
+    return names
+
+
+def _parse_imports(data: bytes, path: Path, module: str) -> frozenset[str]:
+    tree = ast.parse(data, str(path))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     names = set()
     for node in ast.walk(tree):
@@ -100,6 +157,7 @@ def module_closure(module: str) -> list[Path]:
             continue
         files[name] = path
         todo += [n for n in _imports(path, name) if n.split(".")[0] == top and n not in seen]
+    _store().save()
     return sorted(set(files.values()))
 
 
@@ -116,6 +174,7 @@ def file_closure(path: Path) -> list[Path]:
             candidate = p.parent / (name.replace(".", "/") + ".py")
             if candidate.is_file():
                 todo.append(candidate)
+    _store().save()
     return sorted(files)
 
 
