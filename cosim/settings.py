@@ -1,8 +1,9 @@
 """The environment variables the toolkit reads, read here and nowhere else.
 
     CC              the C compiler that builds FMUs and the compiled master loop (default ``cc``)
-    COSIM_CACHE     where compiled libraries, unpacked FMUs, parsed model descriptions and the
-                    compiled loop's programs are kept (default ``~/.cache/cosim``)
+    COSIM_CACHE     where compiled libraries, unpacked FMUs, parsed model descriptions, the
+                    imports of model sources and the compiled loop's programs are kept
+                    (default ``~/.cache/cosim``)
     COSIM_FMU_DIR   where exported FMUs are kept (default ``~/.cache/cosim/fmus``)
     COSIM_SANITIZE  ``1``: every export is an AddressSanitizer build (default off)
     COSIM_SSP_MAX_BYTES  the most bytes an SSP archive may unpack to (default: cosim.systems.ssp's)
