@@ -440,7 +440,17 @@ def command(argv=None):
         sys.stderr.flush()
     except (OSError, ValueError):
         pass
+    _flush_c_streams()  # what an FMU printed with C's stdio, which os._exit would drop
     os._exit(code)
+
+
+def _flush_c_streams():
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask (not a POSIX system): nothing buffered by it here
+        pass
 
 
 if __name__ == "__main__":  # python -m orchestrator.cli: the ordinary exit, for what runs it (cProfile, -m pdb)

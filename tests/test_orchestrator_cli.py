@@ -72,12 +72,13 @@ def test_the_metadata_names_the_libraries_that_made_the_results_and_the_commit(r
 
 
 EXIT_CHILD = """
-import atexit, sys, weakref
+import atexit, ctypes, sys, weakref
 from orchestrator import cli
 atexit.register(print, "atexit handler ran")
 class Held: pass
 held = Held()
 weakref.finalize(held, print, "finalizer ran")
+ctypes.CDLL(None).printf(b"printed by C\\n")  # as an FMU's own printf: buffered by C's stdio
 cli.command(sys.argv[1:])
 """
 
@@ -86,12 +87,16 @@ cli.command(sys.argv[1:])
                                         (("run", "no-such-system.toml"), 2)])
 def test_the_cosim_command_exits_with_mains_code_after_its_output_and_exit_handlers(tmp_path, args, code):
     """cli.command (the `cosim` executable) skips the interpreter's teardown: the exit code is
-    main()'s, everything printed arrives, the exit handlers and finalizers (temporary folders) run."""
+    main()'s, everything printed arrives (what C printed too: os._exit flushes no C stream), the
+    exit handlers and finalizers (temporary folders) run."""
     out = tmp_path / "r.csv"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # which unbuffers C's stdout too
     proc = subprocess.run([sys.executable, "-c", EXIT_CHILD, *map(str, args), "-o", str(out)], capture_output=True,
-                          text=True, cwd=ROOT, timeout=600, check=False)
+                          text=True, cwd=ROOT, timeout=600, check=False, env=env)
     assert proc.returncode == code, proc.stderr
     lines = proc.stdout.splitlines()
+    assert "printed by C" in lines, lines
+    lines.remove("printed by C")
     assert sorted(lines[-2:]) == ["atexit handler ran", "finalizer ran"], lines  # printed by the handlers
     if code == 0:
         assert lines[0].startswith(f"{out}: 11 rows x 1 signals") and len(pd.read_csv(out)) == 11
