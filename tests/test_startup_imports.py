@@ -62,3 +62,23 @@ def test_the_results_file_is_the_one_pyarrow_parquet_writes(tmp_path):
     assert list(back.columns) == ["time", *keys] and np.array_equal(back["time"].to_numpy(), time)
     assert np.array_equal(back[keys].to_numpy(), data, equal_nan=True)
 
+
+
+def test_a_pyarrow_whose_private_writer_changed_still_writes_the_same_file(tmp_path, monkeypatch):
+    """The writer write_results calls is pyarrow's private API: where it no longer takes these
+    arguments, the public pyarrow.parquet.write_table writes the file, byte for byte the same."""
+    import numpy as np
+
+    from cosim.simulation import simulate
+    from cosim.simulation.simulate import Recorded, write_results
+
+    time = np.arange(101) * 1e-2
+    data = np.asfortranarray(np.column_stack([np.cos(time), time**2]))
+    keys = ["body.body.a", "car.travel"]
+    before = write_results(Recorded(keys, time, data), tmp_path / "private.parquet").read_bytes()
+
+    def changed(path, schema):
+        raise TypeError("__init__() got an unexpected keyword argument 'writer_engine_version'")
+
+    monkeypatch.setattr(simulate, "_parquet_writer", changed)
+    assert write_results(Recorded(keys, time, data), tmp_path / "public.parquet").read_bytes() == before

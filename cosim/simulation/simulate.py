@@ -308,6 +308,14 @@ class Run:
         return recorded
 
 
+def _parquet_writer(path: Path, schema):
+    """pyarrow's own writer with pyarrow.parquet.write_table's defaults (private API)."""
+    from pyarrow import _parquet
+
+    return _parquet.ParquetWriter(str(path), schema, use_dictionary=False, compression="snappy", version="2.6",
+                                  write_statistics=True, writer_engine_version="V2", data_page_version="1.0")
+
+
 def write_results(results: pd.DataFrame | Recorded, path: str | Path) -> Path:
     """Parquet for .parquet, CSV for anything else."""
     path = Path(path)
@@ -315,7 +323,6 @@ def write_results(results: pd.DataFrame | Recorded, path: str | Path) -> Path:
     # dictionary encoding never pays off for sampled signals and triples the writing time
     if path.suffix == ".parquet" and isinstance(results, Recorded):
         import pyarrow as pa
-        from pyarrow import _parquet
 
         # each column of the column-major array is handed to Arrow as its buffer, without a copy (pa.array
         # of a numpy array would import pandas to ask whether it is a Series: 0.3 s CPU for nothing)
@@ -324,10 +331,15 @@ def write_results(results: pd.DataFrame | Recorded, path: str | Path) -> Path:
                                       for c in columns], names=results.columns)
         # the writer under pyarrow.parquet.write_table with its defaults, the same bytes (tests/
         # test_startup_imports.py compares them): pyarrow.parquet imports pyarrow.fs and its cloud file
-        # systems, 0.01 s of a one-step run, for a local file
-        writer = _parquet.ParquetWriter(str(path), table.schema, use_dictionary=False, compression="snappy",
-                                        version="2.6", write_statistics=True, writer_engine_version="V2",
-                                        data_page_version="1.0")
+        # systems, 0.01 s of a one-step run, for a local file.  That writer is pyarrow's private API: where a
+        # pyarrow release has changed it, the public write_table writes the same file
+        try:
+            writer = _parquet_writer(path, table.schema)
+        except (ImportError, AttributeError, TypeError):
+            import pyarrow.parquet as pq
+
+            pq.write_table(table, str(path), use_dictionary=False)
+            return path
         try:
             try:
                 writer.write_table(table)
