@@ -10,6 +10,8 @@ import os
 import subprocess
 import sys
 import textwrap
+from ctypes import c_int
+from functools import partial
 from pathlib import Path
 
 import fmpy
@@ -167,15 +169,100 @@ def test_every_fmi_function_of_an_instance_goes_through_the_guard(crashing):
             assert len(functions) >= 30 and inst.fmu._cosim_guarded == len(functions), kind
             for name, f in functions.items():
                 code, real = guard.signature(f.argtypes, f.restype), address(getattr(inst.fmu.dll, name))
-                if name in guard.HOT:  # a trampoline of its signature, the FMU's function in its slot
+                if name in guard.HOT and not isinstance(f, partial):  # a trampoline, the FMU's function in its slot
                     slots = (c_void_p * guard.SLOTS).in_dll(lib, f"cosim_slots_{code}")
                     k = next(k for k in range(guard.SLOTS) if address(getattr(lib, f"cosim_slot_{code}_{k}")) == address(f))
                     assert slots[k] == real, (kind, name)
-                else:  # the wrapper of its signature, called with the FMU's function
+                else:  # the wrapper of its signature, called with the FMU's function (a per-step
+                    # call too once the slots are taken: the libraries loaded before, in a test session)
                     assert address(f.func) == address(getattr(lib, f"cosim_guarded_{code}"))
                     assert f.args[0].value == real, (kind, name)
         finally:
             inst.free()
+
+
+def _instances(fmu, folders):
+    """An instance of ``fmu`` from each folder it is unpacked into (a folder: a library loaded)."""
+    from cosim.simulation.instance import open_instance
+
+    md = fmpy.read_model_description(str(fmu))
+    for folder in folders:
+        if not folder.exists():
+            fmpy.extract(str(fmu), str(folder))
+    return [open_instance(f"f{k}", fmu, md, unzip_dir=folder) for k, folder in enumerate(folders)]
+
+
+def _trampolined(inst, name):
+    return not isinstance(inst.fmu._functions[name], partial)
+
+
+def test_with_every_slot_taken_the_per_step_calls_are_guarded_and_give_the_unguarded_results(faulty, tmp_path):
+    """More FMI 2.0 libraries in use than there are trampoline slots: the calls past them go
+    through the wrapper of their signature (guarded all the same) and every instance steps as
+    without the guard; freed, the instances give their slots back, and the next one takes them."""
+    from cosim.settings import Settings
+    from cosim.simulation import guard, native, workspace
+    from cosim.simulation.simulate import simulate
+    from cosim.simulation.workspace import Workspace
+
+    lib, fmu = native.load(workspace.default()), faulty.parent / "Faulty.fmu"
+    argtypes, restype = next((a, r) for name, a, r in guard._declared() if name == "fmi2GetReal")
+    code = guard.signature(argtypes, restype)  # fmi2GetReal's and fmi2SetReal's: two slots a library
+    free = guard.slots_free(lib, code)
+    held = _instances(fmu, [tmp_path / f"u{k}" for k in range(free // 2 + 1)])
+    try:
+        assert guard.slots_free(lib, code) == 0
+        assert _trampolined(held[0], "fmi2GetReal") and not _trampolined(held[-1], "fmi2GetReal")
+        for inst in held:  # y is the time: 5 steps of 0.01 s, then back to the state after the third
+            inst.exit_initialization_mode()
+            for n in range(5):
+                inst.do_step(0.01 * n, 0.01)
+                if n == 2:
+                    state = inst.get_state()
+            inst.set_state(state)
+            inst.free_state(state)
+            assert inst.get_float64([0]) == [pytest.approx(0.03, rel=0, abs=1e-12)]
+        system = system_file(tmp_path, fmu, algorithm="adaptive")  # the Python loop, FMU state included
+        bare = Workspace(Settings.from_environment().but(cc="no-such-cc", cache_dir=tmp_path / "cache"))
+        try:
+            assert simulate(system, progress=False).equals(simulate(system, progress=False, workspace=bare))
+        finally:
+            bare.close()
+    finally:
+        for inst in held:
+            inst.free()
+    assert guard.slots_free(lib, code) == free
+    again = _instances(fmu, [tmp_path / f"u{len(held) - 1}"])[0]  # the wrapper of one that had none
+    try:
+        assert _trampolined(again, "fmi2GetReal") and guard.slots_free(lib, code) == free - 2
+        again.exit_initialization_mode()
+        again.do_step(0.0, 0.01)
+        assert again.get_float64([0]) == [0.01]
+    finally:
+        again.free()
+
+
+def test_two_instances_of_one_library_share_its_slots_until_both_are_freed(faulty, tmp_path):
+    from ctypes import c_void_p, cast
+
+    from cosim.simulation import guard, native, workspace
+
+    lib, fmu = native.load(workspace.default()), faulty.parent / "Faulty.fmu"
+    a, b = _instances(fmu, [tmp_path / "u", tmp_path / "u"])
+    code = guard.signature(a.fmu._functions["fmi2DoStep"].argtypes, c_int)
+    free = guard.slots_free(lib, code)
+    try:
+        assert _trampolined(a, "fmi2DoStep") and _trampolined(b, "fmi2DoStep")
+        assert cast(a.fmu._functions["fmi2DoStep"], c_void_p).value == cast(b.fmu._functions["fmi2DoStep"], c_void_p).value
+        for inst in (a, b):
+            inst.exit_initialization_mode()
+        a.free()
+        assert guard.slots_free(lib, code) == free  # b still uses it
+        b.do_step(0.0, 0.01)
+        assert b.get_float64([0]) == [0.01]
+    finally:
+        b.free()
+    assert guard.slots_free(lib, code) == free + 1
 
 
 def test_without_a_compiler_the_python_loop_runs_unguarded_as_before(faulty, tmp_path):

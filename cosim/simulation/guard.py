@@ -21,13 +21,26 @@ where no library could be built (no C compiler)."""
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import inspect
 import signal
 import threading
 import types
 import typing
-from ctypes import CFUNCTYPE, c_bool, c_char_p, c_double, c_float, c_int, c_size_t, c_uint, c_void_p, cast
+import weakref
+from ctypes import (
+    CFUNCTYPE,
+    c_bool,
+    c_char_p,
+    c_double,
+    c_float,
+    c_int,
+    c_size_t,
+    c_uint,
+    c_void_p,
+    cast,
+)
 from functools import cache, partial
 
 from fmpy.fmi1 import FMICallException
@@ -40,8 +53,8 @@ SCALARS = {c_int: ("i", "int"), c_uint: ("u", "unsigned int"), c_size_t: ("z", "
 POINTER = ("p", "void *")
 RESULTS = {c_int: ("i", "int"), c_void_p: ("p", "void *"), c_char_p: ("p", "void *"), None: ("v", "void")}
 # The calls the Python loop makes at every step or integrator evaluation: each library's own gets a
-# trampoline of its own, with the function in a table (``SLOTS`` per signature, given out as
-# libraries are guarded), so the call passes no extra argument and no functools.partial, about
+# trampoline of its own, with the function in a table (``SLOTS`` per signature, taken by each
+# instance made and given back when it is freed), so the call passes no extra argument and no functools.partial, about
 # 0.1 us less per call; every other call, and these once the slots are taken, goes through the
 # wrapper of its signature with the function's address first.
 HOT = frozenset(f"fmi{v}{call}" for v, calls in (
@@ -51,7 +64,9 @@ HOT = frozenset(f"fmi{v}{call}" for v, calls in (
     (3, ("DoStep", "GetFloat64", "SetFloat64", "GetOutputDerivatives", "GetFMUState",
          "SetFMUState", "FreeFMUState", "SetTime", "SetContinuousStates", "GetContinuousStates",
          "GetContinuousStateDerivatives", "GetEventIndicators", "CompletedIntegratorStep"))) for call in calls)
-SLOTS = 32  # 352 trampolines; a slot per library and call, so 16 FMI 2.0 libraries' gets and sets
+# 352 trampolines; a slot per loaded library and function, so the gets and sets of 16 FMI 2.0
+# libraries in use at once (a slot is given back when no guarded wrapper uses its function)
+SLOTS = 32
 
 
 def _argument(t):
@@ -132,16 +147,25 @@ def calls_source() -> str:
 def protect(fmu, lib) -> int:
     """Point FMPy wrapper ``fmu``'s functions at their guarded calls in native library ``lib``
     (None: left as they are); the number of functions guarded.  Once per wrapper (a wrapper the
-    workspace pools keeps its guarded functions); the signal handlers are checked every time, so
-    an instance made after someone replaced them (a faulthandler enabled later) has them again."""
+    workspace pools keeps its guarded functions), but its per-step calls take trampoline slots
+    for each instance made with it, given back when that instance is freed; the signal handlers
+    are checked every time, so an instance made after someone replaced them (a faulthandler
+    enabled later) has them again."""
     functions = getattr(fmu, "_functions", None)
     if lib is None or functions is None:
         return 0
     lib.cosim_guard_install()
-    if getattr(fmu, "_cosim_guarded", None) is not None:
-        return fmu._cosim_guarded
-    guarded, table = 0, {}
-    for name, raw in functions.items():
+    if getattr(fmu, "_cosim_guarded", None) is None:
+        _guard(fmu, lib)
+    hot = fmu.__dict__.get("_cosim_hot")
+    if hot is not None and not hot.bound and fmu._functions is hot.functions:  # not once it crashed
+        hot.bind()
+    return fmu._cosim_guarded
+
+
+def _guard(fmu, lib) -> None:
+    guarded, table, hot = 0, {}, _Hot(lib)
+    for name, raw in fmu._functions.items():
         table[name] = raw
         if not isinstance(raw, ctypes._CFuncPtr):
             continue
@@ -151,40 +175,138 @@ def protect(fmu, lib) -> int:
         except (AttributeError, TypeError):  # no such signature in the library: unguarded
             continue
         address = cast(raw, c_void_p).value
-        slot = _slot(lib, code, address) if name in HOT else None
-        if slot is not None:  # the trampoline calls the function from its slot
-            call = fn = CFUNCTYPE(raw.restype, *(raw.argtypes or ()))((f"cosim_slot_{code}_{slot}", lib))
-        else:
-            call = partial(fn, c_void_p(address))
-        if code[0] != "i":
-            fn.errcheck = partial(_check_signal, name, lib.cosim_guard_take_signal)
-        call.argnames, call.argtypes, call.restype = getattr(raw, "argnames", None), raw.argtypes, raw.restype
-        table[name] = call
+        table[name] = _described(partial(fn, c_void_p(address)), fn, name, raw, lib)
+        if name in HOT:
+            hot.calls.append((name, code, address, raw, table[name]))
         guarded += 1
     fmu._functions, fmu._cosim_guarded = table, guarded  # a new table: FMPy's is left as it was
-    return guarded
+    if hot.calls:
+        hot.functions, fmu._cosim_hot = table, hot
+        # the slots go back when the instance is freed, the library is, or the wrapper is gone
+        weakref.finalize(fmu, hot.unbind)
+        for method in ("fmi2FreeInstance", "fmi3FreeInstance", "freeLibrary"):
+            if hasattr(fmu, method):
+                setattr(fmu, method, partial(_then_unbind, getattr(fmu, method), hot))
+
+
+def _described(call, fn, name, raw, lib):
+    """``call`` (of C function object ``fn``) as FMPy's function object ``raw`` describes itself."""
+    if signature(raw.argtypes, raw.restype)[0] != "i":  # no status: the signal is taken after the call
+        fn.errcheck = partial(_check_signal, name, lib.cosim_guard_take_signal)
+    call.argnames, call.argtypes, call.restype = getattr(raw, "argnames", None), raw.argtypes, raw.restype
+    return call
+
+
+def _then_unbind(method, hot, *args, **kwargs):
+    try:
+        return method(*args, **kwargs)
+    finally:
+        hot.unbind()
+
+
+class _Hot:
+    """A guarded wrapper's per-step calls, (name, signature, address, FMPy's function, the
+    guarded call through the wrapper of its signature) each, in its table ``functions``; while
+    ``bound``, those with a slot are trampolines and ``taken`` the slots they hold."""
+
+    def __init__(self, lib):
+        self.lib, self.calls, self.functions, self.taken, self.bound = lib, [], None, [], False
+
+    def bind(self) -> None:
+        for name, code, address, raw, through_wrapper in self.calls:
+            got = _slot(self.lib, code, address)
+            if got is None:  # all taken: the wrapper of its signature, as every other call
+                self.functions[name] = through_wrapper
+                continue
+            self.taken.append((got[0], address))
+            fn = CFUNCTYPE(raw.restype, *(raw.argtypes or ()))((f"cosim_slot_{code}_{got[1]}", self.lib))
+            self.functions[name] = _described(fn, fn, name, raw, self.lib)
+        self.bound = True
+
+    def unbind(self) -> None:
+        """Back to the wrapper of each signature (a stray call stays guarded and correct), and the
+        slots given back (a finalizer may call this: with nothing of the wrapper's but this)."""
+        taken, self.taken, self.bound = self.taken, [], False
+        for name, _, _, _, through_wrapper in self.calls:
+            self.functions[name] = through_wrapper
+        _release(taken)
+
+
+class _Slots:
+    """One signature's slot table in the native library (``cosim_slots_<signature>``): which
+    function each slot holds and how many guarded tables use it.  A function keeps its slot while
+    some table uses it (a second wrapper of one library shares it); a slot no table uses is
+    cleared (NULL: a stray call is a caught crash, never another FMU's function) and given out again."""
+
+    def __init__(self, table):
+        self.table = table
+        self.slot: dict[int, int] = {}  # function address -> its slot
+        self.users: dict[int, int] = {}  # function address -> tables using it
+        self.free = list(range(SLOTS - 1, -1, -1))  # popped from the end: slot 0 first
+
+    def take(self, address: int) -> int | None:
+        if address not in self.slot:
+            if not self.free:
+                return None
+            self.slot[address] = self.free.pop()
+            self.table[self.slot[address]] = address
+        self.users[address] = self.users.get(address, 0) + 1
+        return self.slot[address]
+
+    def give_back(self, address: int) -> None:
+        self.users[address] -= 1
+        if not self.users[address]:
+            del self.users[address]
+            k = self.slot.pop(address)
+            self.table[k] = None
+            self.free.append(k)
 
 
 _slots_lock = threading.Lock()
-_slots: dict[int, dict[int, int]] = {}  # the address of a slot table -> function address -> its slot
+_slots: dict[int, _Slots] = {}  # the address of a slot table -> its slots
+# slots of wrappers gone, to give back: a finalizer may run (garbage collection) while this
+# thread holds the lock, so it only appends here, and whoever takes the lock next gives them back
+_returned: collections.deque = collections.deque()
 
 
-def _slot(lib, code: str, address: int) -> int | None:
-    """The slot of ``lib``'s trampolines of signature ``code`` that calls the function at
-    ``address`` (given out the first time, kept: a library stays loaded); None when all are taken.
-    By the table's own address: every CDLL of one loaded library (a workspace each) shares it."""
+def _slot(lib, code: str, address: int) -> tuple[_Slots, int] | None:
+    """(the slots, the slot) of ``lib``'s trampolines of signature ``code`` that calls the
+    function at ``address`` (the slot it has if some table uses it already); None when all are
+    taken.  By the table's own address: every CDLL of one loaded library (a workspace each) shares it."""
     try:
         table = (c_void_p * SLOTS).in_dll(lib, f"cosim_slots_{code}")
     except ValueError:  # a library without trampolines for it
         return None
     with _slots_lock:
-        given = _slots.setdefault(ctypes.addressof(table), {})
-        if address not in given:
-            if len(given) == SLOTS:
-                return None
-            table[len(given)] = address
-            given[address] = len(given)
-        return given[address]
+        _give_back_returned()
+        slots = _slots.setdefault(ctypes.addressof(table), _Slots(table))
+        k = slots.take(address)
+        return None if k is None else (slots, k)
+
+
+def _give_back_returned() -> None:
+    while _returned:
+        slots, address = _returned.popleft()
+        slots.give_back(address)
+
+
+def _release(taken) -> None:
+    """Give back the slots a wrapper took (its library freed, or the wrapper collected)."""
+    _returned.extend(taken)
+    if _slots_lock.acquire(blocking=False):
+        try:
+            _give_back_returned()
+        finally:
+            _slots_lock.release()
+
+
+def slots_free(lib, code: str) -> int:
+    """How many of ``lib``'s trampolines of signature ``code`` are free (taken by no table)."""
+    table = (c_void_p * SLOTS).in_dll(lib, f"cosim_slots_{code}")
+    with _slots_lock:
+        _give_back_returned()
+        slots = _slots.get(ctypes.addressof(table))
+        return SLOTS if slots is None else len(slots.free)
 
 
 def _check_signal(name, take_signal, result, func, arguments):
