@@ -331,3 +331,24 @@ def test_a_fault_in_python_called_back_from_the_compiled_loop_is_not_taken_for_t
     """, system)
     assert res.returncode == -11, (res.returncode, res.stderr)
     assert "Fatal Python error: Segmentation fault" in res.stderr and "faulting" in res.stderr
+
+
+def test_the_built_native_library_is_found_without_the_compiler_and_not_for_another_machine(monkeypatch):
+    """The library of the guard and the loop is found by what it is built from and for: a process
+    where it is built loads it with no C compiler at hand (none is asked), and one on another
+    machine needs its own build (here: no compiler, so the error naming it)."""
+    import platform
+
+    from cosim.errors import ExportError
+    from cosim.simulation import native, workspace
+    from cosim.simulation.workspace import Workspace
+
+    built = native.library_path(workspace.default())
+    no_compiler = Workspace(workspace.default().settings.but(cc="no-such-cc"))
+    try:
+        assert native.library_path(no_compiler) == built and built.exists()
+        monkeypatch.setattr(platform, "machine", lambda: "riscv128")
+        with pytest.raises(ExportError, match="no C compiler 'no-such-cc' on PATH"):
+            native.library_path(no_compiler)
+    finally:
+        no_compiler.close()

@@ -1,13 +1,26 @@
 """The engine's one native library: the compiled master loop (fastloop/master_loop.c), the fault
 guard (fault_guard.c) and the guarded FMI calls (guard.py generates them), built by the C build
-helper into the cache folder (named by the sha256 of what it is built from; compiled only the
-first time), loaded once per workspace.  One library, so the loop and the Python loop's calls
+helper into the cache folder, loaded once per workspace.
+
+It is found by the sha256 of what it is built from: its sources and headers, the flags and the
+machine it runs on (``<cache>/cosim_native-<key>.so``); the C compiler is looked for and asked
+who it is only when that file is missing and a build is needed, not in every process that loads
+it (two probes, some 6-8 ms).  The compiler is not part of the name: any C compiler for this
+machine builds these sources with these flags into the same program (C's semantics, IEEE
+arithmetic with no contraction, no fast-math), so a library built by another one is as good;
+one built for another machine (a cache folder shared over the network) is not, hence the machine.
+Removing the file rebuilds it with the compiler set now (CC, COSIM_CC).  One library, so the loop and the Python loop's calls
 share one guard: one signal handler, one jump point per thread, a call nested in the loop's
 step (a Model Exchange FMU's integrator) guarded on its own."""
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import os
+import platform
+import sys
+import sysconfig
 from ctypes import CDLL, c_int, c_void_p
 from pathlib import Path
 
@@ -33,7 +46,8 @@ _log = logging.getLogger("cosim.native")
 
 def library_path(workspace) -> Path:
     """The library: the workspace's prebuilt one (a sweep worker's, shipped from the client), else
-    built into its cache folder (ExportError without a C compiler)."""
+    the one in its cache folder built from these sources for this machine, built now if there is
+    none (ExportError without a C compiler)."""
     prebuilt = workspace.prebuilt.get(LIBRARY)
     if prebuilt is not None:
         return Path(prebuilt)
@@ -41,9 +55,32 @@ def library_path(workspace) -> Path:
     files[GUARD_HEADER.name] = GUARD_HEADER.read_bytes()
     files[CALLS] = guard.calls_source()
     files.update({h.name: h.read_bytes() for h in sorted(FMI_HEADERS.glob("fmi[23]*.h"))})
-    return compile_library(files, [*(s.name for s in SOURCES), CALLS], CFLAGS, workspace.settings.cache_dir,
-                           LIBRARY, compiler=find_compiler(workspace.settings.cc),
-                           what="the engine's native library (compiled loop, fault guard)")
+    compiled = [*(s.name for s in SOURCES), CALLS]
+    cache = Path(workspace.settings.cache_dir)
+    found = cache / f"{LIBRARY}-{_key(files, compiled)[:16]}.so"
+    if found.exists():
+        return found
+    built = compile_library(files, compiled, CFLAGS, cache, LIBRARY, compiler=find_compiler(workspace.settings.cc),
+                            what="the engine's native library (compiled loop, fault guard)")
+    try:  # one rename in the folder: a process loading it sees all of it or nothing
+        os.replace(built, found)
+    except FileNotFoundError:  # another process built it at the same time and renamed it first
+        if not found.exists():
+            raise
+    return found
+
+
+def _key(files, compiled) -> str:
+    """The sha256 of what the library is built from and for (no compiler: the module's docstring)."""
+    digest = hashlib.sha256()
+    machine = (sys.platform, platform.machine(), sysconfig.get_config_var("MULTIARCH") or "",
+               os.confstr("CS_GNU_LIBC_VERSION") if "CS_GNU_LIBC_VERSION" in os.confstr_names else "")
+    for part in (*machine, "\0".join(CFLAGS), "\0".join(compiled)):
+        digest.update(part.encode() + b"\0\0")
+    for name in sorted(files):
+        digest.update(name.encode() + b"\0" + (files[name].encode() if isinstance(files[name], str) else files[name])
+                      + b"\0")
+    return digest.hexdigest()
 
 
 def load(workspace) -> CDLL:
