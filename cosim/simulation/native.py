@@ -19,6 +19,7 @@ import hashlib
 import logging
 import os
 import platform
+import shutil
 import sys
 import sysconfig
 from ctypes import CDLL, c_int, c_void_p
@@ -62,11 +63,14 @@ def library_path(workspace) -> Path:
         return found
     built = compile_library(files, compiled, CFLAGS, cache, LIBRARY, compiler=find_compiler(workspace.settings.cc),
                             what="the engine's native library (compiled loop, fault guard)")
-    try:  # one rename in the folder: a process loading it sees all of it or nothing
-        os.replace(built, found)
-    except FileNotFoundError:  # another process built it at the same time and renamed it first
-        if not found.exists():
-            raise
+    # a second name for the same file (the build helper's stays: a process of an older checkout
+    # may be loading it), given by one rename: a process loading it sees all of it or nothing
+    part = found.with_name(f".{found.name}.{os.getpid()}.part")
+    try:
+        os.link(built, part)
+    except OSError:  # a file system without hard links
+        shutil.copyfile(built, part)
+    os.replace(part, found)
     return found
 
 
