@@ -352,3 +352,18 @@ def test_the_built_native_library_is_found_without_the_compiler_and_not_for_anot
             native.library_path(no_compiler)
     finally:
         no_compiler.close()
+
+
+def test_an_fmpy_without_function_tables_runs_unguarded_and_says_so_once(caplog):
+    """FMPy before 0.3.26 calls the FMU's functions without a table the guard can point elsewhere:
+    nothing is guarded, and the log says so once, not per instance."""
+    import logging
+    import types
+
+    from cosim.simulation import guard, native, workspace
+
+    lib = native.load(workspace.default())
+    with caplog.at_level(logging.INFO, logger="cosim.guard"):
+        assert [guard.protect(types.SimpleNamespace(dll=None), lib) for _ in range(3)] == [0, 0, 0]
+    said = [r.getMessage() for r in caplog.records if r.name == "cosim.guard"]
+    assert len(said) == 1 and said[0].startswith("FMI calls outside the compiled loop are not guarded")

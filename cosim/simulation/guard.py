@@ -17,14 +17,17 @@ The wrappers are generated from FMPy's own declarations of the FMI 2.0 and 3.0 f
 one table: their argument types, reduced to what the C calling convention tells apart:
 pointers, int, unsigned, size_t, double, float, bool), one per distinct signature.  A function
 of a signature not in the library (a newer FMPy) is left as it is, unguarded, as is every call
-where no library could be built (no C compiler)."""
+where no library could be built (no C compiler) and every call of an FMPy without function
+tables (before 0.3.26; pyproject.toml asks for 0.3.28), which is said once."""
 
 from __future__ import annotations
 
 import collections
 import ctypes
 import inspect
+import logging
 import signal
+import sys
 import threading
 import types
 import typing
@@ -45,6 +48,7 @@ from functools import cache, partial
 
 from fmpy.fmi1 import FMICallException
 
+_log = logging.getLogger("cosim.guard")
 CRASHED = 1000  # a guarded call's status CRASHED + N: it crashed with signal N (FMI's statuses are 0..5)
 
 # ctypes argument type -> (its letter in a signature, its C type); every pointer is `void *`
@@ -153,6 +157,9 @@ def protect(fmu, lib) -> int:
     enabled later) has them again."""
     functions = getattr(fmu, "_functions", None)
     if lib is None or functions is None:
+        if lib is not None and _said_unguarded.acquire(blocking=False):  # once: FMPy before 0.3.26
+            _log.info("FMI calls outside the compiled loop are not guarded against crashes: FMPy %s has no "
+                      "function tables (0.3.26 and later have)", getattr(sys.modules.get("fmpy"), "__version__", "?"))
         return 0
     lib.cosim_guard_install()
     if getattr(fmu, "_cosim_guarded", None) is None:
@@ -262,6 +269,7 @@ class _Slots:
             self.free.append(k)
 
 
+_said_unguarded = threading.Lock()  # taken for good the first time it is said
 _slots_lock = threading.Lock()
 _slots: dict[int, _Slots] = {}  # the address of a slot table -> its slots
 # slots of wrappers gone, to give back: a finalizer may run (garbage collection) while this
