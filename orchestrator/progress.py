@@ -1,5 +1,8 @@
 """Progress on stderr: a bar on a terminal (appearing once a run has taken more than 2 s), and
-without one (a log file, a batch job) a plain line every few seconds."""
+without one (a log file, a batch job) a plain line every few seconds. A run's progress starts when
+its stepping starts (its first ``fraction``): building, loading and initializing its FMUs print
+nothing, so a system that fails there (an algebraic loop, a bad start value) ends in its one error
+line, and a slow export prints no "0 %" lines."""
 
 from __future__ import annotations
 
@@ -47,10 +50,25 @@ class Lines:
 
 
 class Bar:
+    """``start=False``: nothing is shown, and no time counts, until the first ``fraction`` or
+    ``advance`` (a run's stepping starting); a bar that never started prints nothing on close."""
+
     def __init__(self, description: str, total: float = 100, unit: str = "%", enabled: bool = True,
-                 interval: float = 5.0, stream=None):
+                 interval: float = 5.0, stream=None, start: bool = True):
         self._bar = self._lines = None
-        stream = stream or sys.stderr
+        self._args = (description, total, unit, enabled, interval, stream or sys.stderr)
+        self.started = False
+        self.total = total
+        self.n = 0.0
+        if start:
+            self.start()
+
+    def start(self):
+        """Show the bar from now (once)."""
+        if self.started:
+            return
+        self.started = True
+        description, total, unit, enabled, interval, stream = self._args
         if enabled and stream.isatty():
             from tqdm import tqdm
 
@@ -59,16 +77,16 @@ class Bar:
                                         "{postfix}")
         elif enabled:
             self._lines = Lines(description, total, unit, stream, interval)
-        self.total = total
-        self.n = 0.0
 
     def fraction(self, f: float):
-        """Callback for cosim.simulation.simulate: the fraction done, 0..1."""
+        """Callback for cosim.simulation.simulate: the fraction done, 0..1 (0 when stepping starts)."""
+        self.start()
         done = round(self.total * min(max(f, 0.0), 1.0))
         if done > self.n:
             self.advance(done - self.n)
 
     def advance(self, n: float = 1):
+        self.start()
         self.n += n
         if self._bar is not None:
             self._bar.update(n)

@@ -73,7 +73,7 @@ def run(system: System | str | Path, *, overrides=None, start_time=None, stop_ti
     t0 = time.perf_counter()
     resolved = resolve(build(system, compile_missing=compile_missing))
     stopped = None
-    with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress) as bar:
+    with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress, start=False) as bar:
         try:
             frame = record_run(resolved, record=record, progress=bar.fraction)
         except SimulationStopped as exc:  # an FMU failed: the rows before it are results all the same

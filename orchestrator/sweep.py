@@ -26,7 +26,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import fingerprint, metadata, shipping, study_check, sweep_faults, sweep_store
-from .cluster import Scheduler, connect, local_cluster, wait_for_workers
+from .cluster import ClusterError, Scheduler, connect, local_cluster, wait_for_workers
 from .progress import Bar
 from .run import prepare
 from .sweep_file import Sweep
@@ -64,6 +64,9 @@ def start_client(scheduler=None, workers=2):
     return client, cluster
 
 
+SHIP_ATTEMPTS = 10  # each failed one is a death during the shipment; a crashing point causes a few, not ten
+
+
 def chunk_size(n_points: int, n_workers: int) -> int:
     """Points per task: several, so Dask's per-task cost is shared, yet about twenty tasks per
     worker so the load stays balanced and progress is smooth."""
@@ -86,9 +89,20 @@ class Evaluator:
         """One copy of the job per worker, kept there for every task that names it. Shipped again
         after a worker died: workers that start later fetch it from others, so the copies of the
         first shipment may all be gone. Waits for a worker first: right after deaths every worker
-        may be restarting, and a scatter to none fails."""
-        wait_for_workers(self.client)
-        self.shipment = self.client.scatter((self.job, self.blobs), broadcast=True, hash=False)
+        may be restarting, and a scatter to none fails. A worker that dies while it receives the
+        shipment (a point crashing again on a scheduler that retries by itself) fails the scatter:
+        it goes again to the workers there then."""
+        from distributed.comm.core import CommClosedError
+
+        for attempt in range(1, SHIP_ATTEMPTS + 1):
+            wait_for_workers(self.client)
+            try:
+                self.shipment = self.client.scatter((self.job, self.blobs), broadcast=True, hash=False)
+                return
+            except CommClosedError as exc:
+                if attempt == SHIP_ATTEMPTS:
+                    raise ClusterError(f"a worker died during each of {SHIP_ATTEMPTS} shipments of the sweep's "
+                                       f"system: {exc}") from None
 
     def workers(self) -> int:
         return max(1, len(self.client.scheduler_info().get("workers", {})))

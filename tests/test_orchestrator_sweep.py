@@ -135,6 +135,25 @@ def test_progress_without_a_terminal_is_a_line_every_few_seconds(monkeypatch):
     assert lines[0].startswith("sweep: 5/30 pt (17 %), 1 pt/s") and lines[-1].startswith("sweep: 30/30 pt (100 %)")
 
 
+def test_a_runs_progress_starts_when_its_stepping_starts(monkeypatch):
+    """A run that fails before its first step (an algebraic loop found at initialization, after a
+    slow build) prints no progress line, only its error; one that steps counts its time from the
+    first step: built at 0 s, stepping from 10 s to 13 s is "0:00:03 elapsed"."""
+    now = [0.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
+    stream = io.StringIO()
+    with progress.Bar("loop to 5 s", stream=stream, start=False):
+        now[0] = 3.0  # build, load and initialize take 3 s, then the loop is found
+    assert stream.getvalue() == ""
+
+    with progress.Bar("car to 5 s", stream=stream, start=False) as bar:
+        now[0] = 10.0
+        bar.fraction(0.0)  # the simulation's call when stepping starts
+        now[0] = 13.0
+        bar.fraction(1.0)
+    assert stream.getvalue().splitlines() == ["car to 5 s: 100/100 % (100 %), 33.3 %/s, 0:00:03 elapsed, 0:00:00 left"]
+
+
 def test_report_of_a_sweep(swept):
     folder, _ = swept
     res = cosim("report", folder / "out")

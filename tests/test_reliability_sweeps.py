@@ -57,13 +57,26 @@ def cluster_client():
 
 @pytest.fixture
 def client(cluster_client):
-    """The cluster with both workers up: a test that killed workers leaves their nannies restarting
-    them, and a nanny whose worker did not start again in time (a loaded machine) has closed: scale
-    makes new ones."""
-    client, cluster = cluster_client
-    cluster.scale(2)
+    """The shared cluster, for tests whose workers all live (a segfault is caught in the worker)."""
+    client, _ = cluster_client
     client.wait_for_workers(2, timeout=600)  # a guard: the workers say when they are up
     return client
+
+
+@pytest.fixture
+def own_client():
+    """A cluster of its own for a test that ends workers. A shared one is not reliably whole
+    again after that (a loaded full run once had 1 of 2 workers after 600 s): SpecCluster.scale(n)
+    opens only the names of its spec missing from ``cluster.workers``, and a nanny that failed or
+    timed out starting its worker again can stay listed there, so scale adds nothing. Starting
+    and stopping one costs 8-10 s on a loaded machine (stress-ng --cpu 2 on the 2 cores)."""
+    client, cluster = sweep.start_client(workers=2)
+    try:
+        client.wait_for_workers(2, timeout=600)  # a guard: the workers say when they are up
+        yield client
+    finally:
+        client.close()
+        cluster.close()
 
 
 def plan(crash=(), delay=0.0, n=8, held=(), aborts=(), options=None):
@@ -131,9 +144,10 @@ def test_a_segfaulting_point_is_recorded_failed_naming_component_and_time_and_it
 
 
 @pytest.mark.parametrize("chunk", [1, 4], ids=["one point per task", "four points per task"])
-def test_a_point_whose_worker_dies_is_retried_once_then_recorded_failed_and_the_others_complete(faulty, client,
+def test_a_point_whose_worker_dies_is_retried_once_then_recorded_failed_and_the_others_complete(faulty, own_client,
                                                                                                 tmp_path, chunk, caplog):
     """abort() in the FMU (a failed assert) ends the worker's process: the death is the point's."""
+    client = own_client
     points = plan(aborts=[3], delay=0.001 * chunk)
     crasher = points.points[3].id
     with caplog.at_level(logging.WARNING, logger="cosim"):
@@ -183,8 +197,9 @@ def test_on_a_scheduler_that_retries_by_itself_the_crashing_point_still_ends_fai
     assert crashed >= 2
 
 
-def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_completes(faulty, client, tmp_path,
+def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_completes(faulty, own_client, tmp_path,
                                                                                         hold, caplog):
+    client = own_client
     points = plan(n=6, held=[2])  # the held point runs until the hold file goes
     slow = points.points[2].id
     killed = {}
@@ -224,9 +239,10 @@ def measured_point_s(faulty, client, folder) -> float:
     return float(table["elapsed_s"].max())
 
 
-def test_a_point_that_hangs_is_stopped_at_the_point_timeout_recorded_failed_and_the_others_complete(faulty, client,
+def test_a_point_that_hangs_is_stopped_at_the_point_timeout_recorded_failed_and_the_others_complete(faulty, own_client,
                                                                                                     tmp_path, hold,
                                                                                                     caplog):
+    client = own_client
     # the hung point waits in its FMU's native code, where Python cannot stop it, until the hold
     # file goes (after the test); the others must finish well inside the timeout: 10 x the
     # longest ordinary point measured now on new workers (a first point's cost included), at least 1 s

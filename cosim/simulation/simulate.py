@@ -267,6 +267,8 @@ class Run:
 
     def _variable_step(self):
         tl, ex, algorithm = self.timeline, self.ex, self.algorithm
+        if self.progress:
+            self.progress(0.0)  # stepping starts now
         for row in range(tl.n_rows):
             if row:
                 self.now = tl.row_time(row - 1)

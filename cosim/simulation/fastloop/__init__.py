@@ -332,6 +332,8 @@ def run_fixed_step(ex, algorithm, n_steps, every, t0, probes, data, progress=Non
     p.out, p.out_rows = data.ctypes.data_as(POINTER(c_double)), data.shape[0]
     callback = PROGRESS(progress) if progress else PROGRESS()
     p.progress = callback
+    if progress:
+        progress(0.0)  # stepping starts now (the caller's progress begins here, not at build or init)
     rc = lib.cosim_run_fixed_step(p)
     for slave, c in zip(slaves, calls):
         slave.fmu.time = c.time
