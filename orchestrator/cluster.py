@@ -78,6 +78,7 @@ class Scheduler:
 
 
 HOST = "127.0.0.1"  # a local cluster listens on this machine only
+LOST_WORKER_WAIT = "600s"  # 40x Dask's 15 s, far above a restart (two workers started in 6-8 s under load)
 
 
 def local_cluster(workers: int, **options) -> LocalCluster:  # noqa: F821
@@ -87,9 +88,18 @@ def local_cluster(workers: int, **options) -> LocalCluster:  # noqa: F821
     dashboard's pages too when bokeh is there and the dashboard is on). ``dashboard_address=None``
     turns the dashboard off but leaves that server on port 8787, where clusters started side by
     side compete for it and warn; here it listens on a port the system picks. ``options`` go to
-    LocalCluster (``silence_logs``, ``processes``)."""
+    LocalCluster (``silence_logs``, ``processes``).
+
+    A worker that dies (a point that crashes its process) is started again by its nanny; the
+    cluster closes that nanny for good if no worker of its name is back within
+    ``distributed.deploy.lost-worker-timeout`` (15 s), and nothing replaces it. On a loaded
+    machine a restart took longer (a sweep lost both workers and ended "no worker joined"), so
+    the wait is LOST_WORKER_WAIT here: a nanny whose restart fails closes itself anyway. The value
+    is read when a worker is lost, so it is set for the process, not only around the start."""
+    import dask
     from dask.distributed import LocalCluster
 
+    dask.config.set({"distributed.deploy.lost-worker-timeout": LOST_WORKER_WAIT})
     options = {"threads_per_worker": 1, "processes": True, "silence_logs": logging.ERROR, **options}
     return LocalCluster(n_workers=workers, host=HOST, dashboard_address=None,
                         scheduler_kwargs={"dashboard_address": f"{HOST}:0"}, **options)

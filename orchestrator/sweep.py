@@ -90,8 +90,9 @@ class Evaluator:
         after a worker died: workers that start later fetch it from others, so the copies of the
         first shipment may all be gone. Waits for a worker first: right after deaths every worker
         may be restarting, and a scatter to none fails. A worker that dies while it receives the
-        shipment (a point crashing again on a scheduler that retries by itself) fails the scatter:
-        it goes again to the workers there then."""
+        shipment, or after the wait and before the scatter (a point retried and crashing again),
+        fails the scatter (CommClosedError, "No valid workers found"): it goes again to the
+        workers there then."""
         from distributed.comm.core import CommClosedError
 
         for attempt in range(1, SHIP_ATTEMPTS + 1):
@@ -99,7 +100,7 @@ class Evaluator:
             try:
                 self.shipment = self.client.scatter((self.job, self.blobs), broadcast=True, hash=False)
                 return
-            except CommClosedError as exc:
+            except (CommClosedError, TimeoutError) as exc:
                 if attempt == SHIP_ATTEMPTS:
                     raise ClusterError(f"a worker died during each of {SHIP_ATTEMPTS} shipments of the sweep's "
                                        f"system: {exc}") from None
