@@ -41,10 +41,10 @@ def crashing(tmp_path_factory, faulty):
             "me2": me_fmus.build(folder, CRASHING_CLOCK, 2), "me3": me_fmus.build(folder, CRASHING_CLOCK, 3)}
 
 
-def python(code: str, *args, cwd=ROOT):
+def python(code: str, *args, cwd=ROOT, timeout=600):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=600)
+                          text=True, cwd=cwd, env=env, timeout=timeout)
 
 
 def test_cosim_run_names_the_component_and_time_and_keeps_the_rows_before(faulty, tmp_path):
@@ -367,3 +367,34 @@ def test_an_fmpy_without_function_tables_runs_unguarded_and_says_so_once(caplog)
         assert [guard.protect(types.SimpleNamespace(dll=None), lib) for _ in range(3)] == [0, 0, 0]
     said = [r.getMessage() for r in caplog.records if r.name == "cosim.guard"]
     assert len(said) == 1 and said[0].startswith("FMI calls outside the compiled loop are not guarded")
+
+
+def test_a_fault_in_python_handling_an_fmus_log_message_is_not_taken_for_the_fmus(core_fmus):
+    """The FMU's log callback is Python running inside a guarded FMU call (here fmi2SetReal
+    refusing a value out of range, which the runtime logs): the guard is lifted there, so a
+    segfault in that Python (made on purpose in the engine's recording of the message) goes to
+    faulthandler and ends the process. Jumped out of instead, the callback would keep the
+    interpreter's lock for good, and the process hung."""
+    path = core_fmus["Tire"]
+    md = fmpy.read_model_description(str(path))
+    var = next(v for v in md.modelVariables if v.causality == "parameter" and v.max is not None)
+    res = python("""
+        import ctypes, faulthandler, sys
+        import fmpy
+        faulthandler.enable()
+        from cosim.simulation import instance_base
+        from cosim.simulation.instance import open_instance
+        name = instance_base.status_name
+        def faulting(status):  # the name of the message's status, while recording it
+            if status >= 3:
+                ctypes.string_at(0)
+            return name(status)
+        instance_base.status_name = faulting
+        inst = open_instance("t", sys.argv[1], fmpy.read_model_description(sys.argv[1]))
+        try:
+            inst.set(sys.argv[2], 2 * float(sys.argv[3]) + 1)
+        except Exception as exc:
+            print("caught", exc)
+    """, path, var.name, var.max, timeout=60)
+    assert res.returncode == -11, (res.returncode, res.stdout, res.stderr)
+    assert "Fatal Python error: Segmentation fault" in res.stderr and "faulting" in res.stderr

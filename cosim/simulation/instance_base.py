@@ -214,10 +214,19 @@ class FMUInstance:
             raise self.call_error(self.function_name(method), exc.status) from None
 
     def _record(self, status, category, message):
-        self.messages.append((status_name(status), (category or b"").decode("utf-8", "replace"),
-                              (message or b"").decode("utf-8", "replace")))
-        if status == 1:  # a warning: the run goes on, the user hears of it
-            _log.warning("component '%s': %s", self.name, self.messages[-1][2])
+        # the FMU's log callback: Python inside a guarded FMU call, so the guard is lifted here (a
+        # fault in this code or a logging handler is not the FMU's: it goes to faulthandler, as
+        # any fault outside an FMU call, instead of jumping out across the interpreter's frames)
+        lib = native.guarded_calls(self.workspace)
+        outer = lib.cosim_guard_swap(None) if lib is not None else None
+        try:
+            self.messages.append((status_name(status), (category or b"").decode("utf-8", "replace"),
+                                  (message or b"").decode("utf-8", "replace")))
+            if status == 1:  # a warning: the run goes on, the user hears of it
+                _log.warning("component '%s': %s", self.name, self.messages[-1][2])
+        finally:
+            if lib is not None:
+                lib.cosim_guard_swap(outer)
 
     # ------------------------------------------------------------ values
 
