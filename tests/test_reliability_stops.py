@@ -176,7 +176,10 @@ def test_cosim_run_keeps_the_results_of_a_run_an_fmu_ended_or_failed(stopper, co
     assert len(pd.read_csv(tmp_path / "ended.csv")) == 501
     failed = cosim("run", toml, "-p", "s.fail_at=0.2", "-o", tmp_path / "failed.csv")
     assert failed.returncode == 2 and "Traceback" not in failed.stderr
-    assert len(failed.stderr.strip().splitlines()) == 1, failed.stderr
+    # it steps for 0.2 s of its 1 s before the failure: a loaded machine prints progress lines
+    # ("script to 1 s: 19/100 % ...", seen at 3.5 %/s) before the one error line
+    errors = [line for line in failed.stderr.strip().splitlines() if not line.startswith("script to ")]
+    assert len(errors) == 1, failed.stderr
     assert "component 's'" in failed.stderr and "results kept up to t = 0.2 s" in failed.stderr
     assert len(pd.read_csv(tmp_path / "failed.csv")) == 201
 
