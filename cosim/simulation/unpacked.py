@@ -95,6 +95,9 @@ def stored(path, key: str, root: Path) -> str:
     try:
         extract(str(path), unzipdir=part)
         (part / MANIFEST).write_text("".join(f"{line}\n" for line in _files(part)))
+        if intact(folder):  # another process's rename came first, while this one was unpacking
+            kept.touch(folder / MANIFEST)
+            return str(folder)
         if folder.exists():  # damaged: moved aside first (a library loaded from it stays mapped)
             aside = Path(tempfile.mkdtemp(prefix=f".{key[:16]}.", suffix=".damaged", dir=root))
             try:
