@@ -10,6 +10,7 @@ moved aside first so a process looking one up sees it whole or not at all."""
 from __future__ import annotations
 
 import os
+import pickle
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -52,3 +53,22 @@ def prune(folder: Path, keep: int, used: Callable[[Path], Path] = lambda entry: 
         except OSError:
             pass  # another process removed or renewed it
     return removed
+
+
+def write_pickle(file: Path, value) -> bool:
+    """Pickle ``value`` into ``file`` atomically (a temporary name in its folder, then renamed, so a
+    reader never sees half of it); False when the folder cannot be written, which costs a cache
+    only its entry."""
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        fd, part = tempfile.mkstemp(prefix=f".{file.stem[:16]}.", suffix=".part", dir=file.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(part, file)
+        except BaseException:
+            Path(part).unlink(missing_ok=True)
+            raise
+    except OSError:
+        return False
+    return True

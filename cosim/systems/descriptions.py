@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import pickle
-import tempfile
 from pathlib import Path
 
 import fmpy
@@ -49,17 +48,7 @@ def read(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None):
     except Exception:  # noqa: BLE001, S110 - absent, cut short, another FMPy's classes: parsed again
         pass
     md = read_model_description(str(path))
-    try:
-        file.parent.mkdir(parents=True, exist_ok=True)
-        fd, part = tempfile.mkstemp(prefix=f".{file.stem[:16]}.", suffix=".part", dir=file.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                pickle.dump((stamp, md), f, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(part, file)
-        except BaseException:
-            Path(part).unlink(missing_ok=True)
-            raise
-    except OSError:
+    if not kept.write_pickle(file, (stamp, md)):
         return md
     kept.prune(file.parent, KEPT)
     return md

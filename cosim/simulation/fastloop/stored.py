@@ -29,10 +29,8 @@ files stay; older ones are removed when a new one is filed."""
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
 import sys
-import tempfile
 from pathlib import Path
 
 from ...modeling import kept
@@ -116,16 +114,6 @@ def store(folder: Path, key: str, compiled) -> None:
     """File ``compiled`` (plain values) under ``key``, atomically; a folder that cannot be written
     is skipped."""
     target = path(folder, key)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, part = tempfile.mkstemp(prefix=f".{target.stem[:16]}.", suffix=".part", dir=target.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                pickle.dump((key, compiled), f, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(part, target)
-        except BaseException:
-            Path(part).unlink(missing_ok=True)
-            raise
-    except OSError:
+    if not kept.write_pickle(target, (key, compiled)):
         return
     kept.prune(target.parent, KEPT)
