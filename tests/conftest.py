@@ -29,3 +29,17 @@ def evaluation_fmus(fmu_dir):
             return self[name]
 
     return Lazy()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that use a module-scoped fixture of their module run on one xdist worker (`--dist loadgroup`
+    in pyproject.toml): the study, cluster or set of pages such a fixture makes is then made once, where
+    plain load balancing splits a module over both workers and each makes it again."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = any(defs[-1].scope == "module" and defs[-1].baseid.split("::")[0] == item.nodeid.split("::")[0]
+                     for defs in info.name2fixturedefs.values() if defs)
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
