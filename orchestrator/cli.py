@@ -140,12 +140,14 @@ def _run(args):
 
 
 def _sweep(args):
-    from orchestrator import sweep, sweep_file
+    from orchestrator import sweep_file
 
     plan = sweep_file.read(args.sweep)
-    if not Path(args.system).is_file():  # a user error: one line and exit 2, before a cluster starts
+    if not Path(args.system).is_file():  # a user error: one line and exit 2, before Dask is imported (0.9 s CPU)
         print(f"cosim: {args.system}: no such system file", file=sys.stderr)
         return 2
+    from orchestrator import sweep
+
     t0 = time.perf_counter()
     table = sweep.run_sweep(args.system, plan, args.output, workers=args.workers, scheduler=_scheduler(args),
                             retry_failed=args.retry_failed, restart=args.restart)
@@ -158,12 +160,14 @@ def _sweep(args):
 
 
 def _optimize(args):
-    from orchestrator import optimize, optimize_file
+    from orchestrator import optimize_file
 
     problem = optimize_file.read(args.optimization)
-    if not Path(args.system).is_file():
+    if not Path(args.system).is_file():  # before Dask is imported, as in _sweep
         print(f"cosim: {args.system}: no such system file", file=sys.stderr)
         return 2
+    from orchestrator import optimize
+
     res = optimize.optimize(args.system, problem, args.output, workers=args.workers, scheduler=_scheduler(args),
                             restart=args.restart)
     at = ", ".join(f"{k} = {v:.6g}" for k, v in res.x.items())
@@ -177,6 +181,9 @@ def _optimize(args):
 
 
 def _report(args):
+    from orchestrator import report_input
+
+    report_input.kind(Path(args.results))  # a path that is no results: refused before the plotting imports
     from orchestrator import report
 
     path = report.report(args.results, args.output)

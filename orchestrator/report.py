@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from cosim.errors import CosimError
 from fmus import comfort
 from fmus.constants import CORNERS
 
 from . import figures, marks, metadata, sweep_store
+from .report_input import ReportError, kind
 
 ISO_CLASSES = "ABCDEFGH"
 SWEPT_SINE = "sine_sweep"
@@ -30,10 +30,6 @@ STYLE = ("body{font-family:sans-serif;max-width:1150px;margin:auto;padding:0 12p
          "padding:2px 6px;text-align:right}th{background:#f3f3f3}td:first-child{text-align:left}"
          ".flag{background:#fde2e1;color:#8a1f11;font-weight:bold}.head td{text-align:left}"
          "figcaption{font-size:13px;color:#444;margin-bottom:18px}.note{font-size:13px;color:#444}")
-
-
-class ReportError(CosimError):
-    """The results to report on are missing or not ours."""
 
 
 def read_frame(path: Path) -> pd.DataFrame:
@@ -303,11 +299,9 @@ def seed_comparison(rows, variants, explanation: dict | None = None) -> pd.DataF
 
 def report(results: str | Path, out: str | Path | None = None) -> Path:
     results = Path(results)
-    if results.is_dir() and (results / "criteria.parquet").is_file():
+    if kind(results) == "sweep":
         return sweep_report(results, Path(out) if out else results / "report")
-    if results.is_file() and results.suffix in (".parquet", ".csv"):
-        return run_report(results, Path(out) if out else results.with_name(results.stem + "_report"))
-    raise ReportError(f"{results}: not a run's results (.parquet/.csv) or a sweep folder (with criteria.parquet)")
+    return run_report(results, Path(out) if out else results.with_name(results.stem + "_report"))
 
 
 def settling_time(meta: dict, frame: pd.DataFrame) -> float:

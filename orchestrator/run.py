@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 from cosim.errors import SimulationStopped
 from cosim.simulation.simulate import Recorded, record_run, write_results
 from cosim.systems import System, build, load_system, resolve
+from cosim.systems.resolve import check_experiment
 
 from . import metadata
 from . import overrides as _overrides
@@ -71,6 +72,7 @@ def run(system: System | str | Path, *, overrides=None, start_time=None, stop_ti
         exp.extrapolation, exp.extrapolate = extrapolation, True
     exp.output_interval = exp.output_interval if output_interval is None else output_interval
     t0 = time.perf_counter()
+    check_experiment(system)  # before build(), which may export models: a refused experiment exports nothing
     resolved = resolve(build(system, compile_missing=compile_missing))
     stopped = None
     with Bar(label or f"{system.name} to {exp.stop_time:g} s", enabled=progress, start=False) as bar:

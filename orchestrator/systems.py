@@ -12,6 +12,9 @@ from cosim.systems import ComponentSpec, ConnectionSpec, Experiment, System
 from fmus.vehicles.layout import CORNERS, Vehicle
 
 
+STEP = 1e-3  # [s] the vehicle systems' communication step
+
+
 def _split(parameters: dict) -> dict:
     out = {}
     for key, value in parameters.items():
@@ -21,7 +24,7 @@ def _split(parameters: dict) -> dict:
 
 
 def vehicle_system(vehicle: Vehicle, *, name="vehicle", road=None, evaluation=True, stop_time=10.0,
-                   step_size=1e-3, algorithm="gauss-seidel", t_settle=0.0) -> System:
+                   step_size=STEP, algorithm="gauss-seidel", t_settle=0.0) -> System:
     """The vehicle on a Road FMU (parameters ``road``), with its Evaluation FMU."""
     params = _split(vehicle.parameters)
     components = {c: ComponentSpec(c, model=model, parameters=params.get(c, {}))

@@ -30,11 +30,21 @@ def files_under(root: Path) -> set[Path]:
 
 
 @pytest.fixture(scope="module")
-def home(tmp_path_factory):
-    """A HOME of this module's own, shared by its cases: its FMU cache is filled once (exporting the
-    quarter car's models took 12-25 s per case with a HOME per case), and every case still sees
-    what a run writes into it outside the cache."""
-    return tmp_path_factory.mktemp("home")
+def home(tmp_path_factory, ssp_folder, fmu_dir):
+    """A HOME of this module's own, shared by its cases, and every case still sees what a run writes
+    into it outside the cache.  Its FMU cache starts with the quarter car's FMUs the session exported
+    into ``fmu_dir`` for ``ssp_folder`` (by name, with their source records: the cache's layout for a
+    folder set up by a test session), so no case exports them again: the first case to reach an
+    export paid 4-12 s for it (12-25 s per case with a HOME per case)."""
+    import shutil
+
+    home = tmp_path_factory.mktemp("home")
+    cache = home / ".cache" / "cosim" / "fmus"
+    cache.mkdir(parents=True)
+    for spec in load_system(QUARTER_CAR).components.values():
+        shutil.copy2(Path(fmu_dir) / f"{spec.model}.fmu", cache)
+    shutil.copytree(Path(fmu_dir) / ".by-source", cache / ".by-source")
+    return home
 
 
 def run_cli(tmp_path, home, system, capsys, monkeypatch, *extra):

@@ -19,6 +19,36 @@ from .workspace import Workspace
 from .workspace import default as default_workspace
 
 
+def feedthrough(md) -> dict:
+    """Output name -> the inputs it depends on directly (the model description's dependencies)."""
+    return {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"} for u in md.outputs}
+
+
+@dataclass
+class _Ends:
+    """What the exchange order needs of a link's ends, known before any FMU is instantiated."""
+
+    src: object
+    dst: object
+    src_name: str
+    dst_name: str
+
+
+@dataclass
+class _Component:
+    name: str
+    feedthrough: dict
+
+
+def check_loops(resolved: ResolvedSystem) -> None:
+    """Refuse an algebraic loop through direct feedthrough from the model descriptions alone, before
+    the FMUs are loaded: a loop in the quarter car was found after its five instances were made,
+    2.9 s of the 5.7 s its refusal took with an empty cache."""
+    parts = {name: _Component(name, feedthrough(md)) for name, md in resolved.descriptions.items()}
+    exchange_order([_Ends(parts[rc.start.component], parts[rc.end.component], rc.start.name, rc.end.name)
+                    for rc in resolved.connections])
+
+
 class Slave:
     """One FMU instance of the system with what the exchange needs to know about it."""
 
@@ -26,8 +56,7 @@ class Slave:
                  integrator_tolerance=None):
         self.name, self.md, self.step_multiple = name, md, step_multiple
         self.path = str(path)
-        self.feedthrough = {u.variable.name: {d.name for d in (u.dependencies or []) if d.causality == "input"}
-                            for u in md.outputs}
+        self.feedthrough = feedthrough(md)
         # an output without declared dependencies may depend on every input (FMI): a master
         # that keeps a value it read must read such an output again after any set
         inputs = {v.name for v in md.modelVariables if v.causality == "input"}
@@ -184,6 +213,7 @@ class Execution:
 
     @classmethod
     def create(cls, resolved: ResolvedSystem, tolerance=None, workspace: Workspace | None = None) -> "Execution":
+        check_loops(resolved)
         ex = cls(resolved, workspace=workspace or default_workspace())
         system = resolved.system
         try:

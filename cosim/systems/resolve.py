@@ -71,8 +71,10 @@ def value_type(variable) -> str:
     return FMI3_TYPES.get(variable.type, variable.type)
 
 
-def resolve(system: System) -> ResolvedSystem:
-    """Check a built system (build.py: every component an FMU file) against its FMUs; reads only."""
+def check_experiment(system: System) -> None:
+    """Check what needs no FMU: the system has components, its experiment's numbers are finite and
+    in order, its algorithm and extrapolation are known.  run.py calls it before build() too, so a
+    refused experiment exports nothing (an infinite stop time cost a fresh HOME 4-12 s of export)."""
     if not system.components:
         raise system.error("the system has no components")
     exp = system.experiment
@@ -99,6 +101,11 @@ def resolve(system: System) -> ResolvedSystem:
     if steps > MAX_STEPS:
         raise system.error(f"experiment from {exp.start_time} s to {exp.stop_time} s in steps of {exp.step_size} s "
                            f"is {steps:.3g} steps (at most {MAX_STEPS:.0e})")
+
+
+def resolve(system: System) -> ResolvedSystem:
+    """Check a built system (build.py: every component an FMU file) against its FMUs; reads only."""
+    check_experiment(system)
     paths, descriptions = {}, {}
     for name, comp in system.components.items():
         path = _component_fmu(system, comp)

@@ -7,9 +7,25 @@ from pathlib import Path
 
 import pandas as pd
 
+from cosim.errors import CosimError
+
 from ..run import criteria, run
+from ..systems import STEP
 
 SAMPLE = 0.005  # [s] recorded signals at 200 Hz: PSD up to 100 Hz, far above ride frequencies
+
+
+def check_steps(study: str, runs: dict[str, float], step_size: float | None) -> None:
+    """Refuse a step (``--step``, default the systems' 1 ms) that is not a whole fraction of every run
+    of the study (``runs``: what -> seconds) and of its 5 ms sampling, before anything runs: the lev
+    study found it in its first run, after 5 s of linearizing and road-level root finding."""
+    h = step_size or STEP
+    lengths = {**runs, "sampling interval": SAMPLE}
+    for what, seconds in lengths.items():
+        n = round(seconds / h)
+        if n < 1 or abs(n * h - seconds) > 1e-9 * max(1.0, seconds):
+            raise CosimError(f"study {study}: the {what} of {seconds:g} s is not a whole number of "
+                             f"{h:g} s steps (--step)")
 
 
 def run_into(system, out: Path, name: str, record, step_size=None, label=None):

@@ -15,7 +15,10 @@ MODULES = {"lev": "seed_002", "van": "seed_000", "bus": "seed_001"}
 
 
 def run(args) -> int:
+    from .common import check_steps
+
     module = importlib.import_module(f"orchestrator.studies.{MODULES[args.name]}")
+    check_steps(args.name, module.runs(args.duration), args.step)
     out = Path(args.output)
     print(STUDIES[args.name])
     t0 = time.perf_counter()

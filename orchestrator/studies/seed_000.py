@@ -27,6 +27,7 @@ from .common import (FIDELITY_HEADING, FIDELITY_NOTE, Headline, fidelity_images,
 
 DROP_SPEED, DROP_HEIGHT = 2.0, 0.09  # [m/s], [m]
 DROP_AT = 1.0  # [m] the front wheels leave the ledge here
+DROP_DURATION = 9.0  # [s] the drop test: both axles leave the ledge and ring out
 SPEEDS = [10, 20, 30, 40, 50, 60, 70, 80, 90]  # [km/h] seed 000 Fig. 14(b)
 RANDOM_DURATION = 60.0  # [s] per speed (seed 000 gives none)
 SWEEP_DURATION = 40.0  # [s] 0.5 -> 20 Hz
@@ -71,7 +72,7 @@ def drop_test(out: Path, step_size=None):
     t_rear = (DROP_AT + wheelbase) / DROP_SPEED
     freqs, frames = {}, {}
     for name, build in VANS.items():
-        system = build(road=road, stop_time=9.0)
+        system = build(road=road, stop_time=DROP_DURATION)
         frame, _, _ = run_into(system, out, f"drop_test_{name}", ["body.FL.mount.z", "body.RL.mount.z",
                                                                    "body.driver.a", "body.rear.a"], step_size)
         t = frame["time"].to_numpy()
@@ -226,6 +227,12 @@ def headlines(freqs, peaks, rms, bands) -> list[Headline]:
     out.append(Headline("RMS rises with speed for both vans (1 yes, 0 no)", "-", 1.0, rises, 0.0, "exact",
                         "ours is not monotonic"))
     return out
+
+
+def runs(duration=None) -> dict[str, float]:
+    """The study's runs and their lengths [s]."""
+    return {"drop test": DROP_DURATION, "swept-sine run": duration or SWEEP_DURATION,
+            "random-road run": duration or RANDOM_DURATION}
 
 
 def main(out: Path, duration=None, step_size=None, workers=None) -> str:

@@ -158,6 +158,11 @@ def modes_tables():
     return seed, pd.DataFrame(rows)
 
 
+def runs(duration=None) -> dict[str, float]:
+    """The study's runs and their lengths [s]."""
+    return {"run of each variant": duration or DURATION}
+
+
 def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     import pandas as pd
 

@@ -197,6 +197,11 @@ def _marks(metas):
     return out
 
 
+def runs(duration=None) -> dict[str, float]:
+    """The study's runs and their lengths [s]: ``duration`` for the quarter car, half of it for the full vehicle."""
+    return {"quarter-car run": duration or QUARTER_DURATION, "full-vehicle run": duration / 2 if duration else FULL_DURATION}
+
+
 def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     """``duration`` shortens both runs alike (quarter car duration, full vehicle half of it)."""
     out = Path(out)
@@ -207,8 +212,9 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     f_tables.append(("Road level G_d(n0) at which our full vehicles give seed 002's Table 3 RMS values "
                      "(class D is 1.024e-3 m^3)", levels_full))
     levels_quarter = next(t for h, t in f_tables if "Table 2" in h)
-    q, qf = quarter(out, duration, step_size)
-    f, ff = full(out, duration / 2 if duration else None, step_size)
+    lengths = runs(duration)
+    q, qf = quarter(out, lengths["quarter-car run"], step_size)
+    f, ff = full(out, lengths["full-vehicle run"], step_size)
     fidelity = fidelity_table(headlines(q, f, levels_quarter, levels_full), out)
     q.to_csv(out / "table2_quarter.csv", index=False)
     f.to_csv(out / "table3_full.csv", index=False)
