@@ -275,7 +275,8 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
                        "converged": outcome.converged, "message": outcome.message,
                        "generations": outcome.generations, "evaluations": outcome.evaluations},
             "versions": metadata.versions(), "command": sys.argv[:],
-            "meta": metadata.describe(system)}  # parameters, models, experiment, date: the report's header
+            "meta": {**metadata.describe(system),  # parameters, models, experiment, date: the report's header
+                     "units": evaluator.evaluator.units([problem.fixed, problem.reference or {}])}}
     (out / "optimization.json").write_text(json.dumps(info, indent=1, default=str))
     optimize_report.write(out, problem, outcome)
     return outcome

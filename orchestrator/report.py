@@ -39,9 +39,11 @@ def read_frame(path: Path) -> pd.DataFrame:
 # ------------------------------------------------------------------ units, limits, header
 
 def units_for(meta: dict, columns=()) -> dict:
-    """column -> unit: the metadata's (from the modelDescription), else the built-in model's declaration."""
+    """column -> unit: the metadata's (from the FMUs' model descriptions: a name they lack is no
+    variable), else, for metadata without units, the built-in model's declaration (declaring the
+    models took 6.4 s of a 14 s sweep report)."""
     units = dict(meta.get("units") or {})
-    missing = [c for c in columns if c not in units and "." in c]
+    missing = [] if units else [c for c in columns if "." in c]
     if missing:
         import fmus
 

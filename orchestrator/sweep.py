@@ -108,6 +108,27 @@ class Evaluator:
     def workers(self) -> int:
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
+    def units(self, overrides) -> dict:
+        """'component.variable' -> unit from the model descriptions of the shipped FMUs, a model that
+        ``overrides`` (dicts of values, 'comp.model' among them) swaps in for the variables its
+        component's own FMU lacks: recorded in the folder's metadata so the report reads units
+        instead of declaring every model (6.4 s of the lev corner sweep's 14 s report under load)."""
+        import io
+
+        from fmpy import read_model_description
+
+        def of(sha):
+            md = read_model_description(io.BytesIO(self.blobs[sha]))
+            return {v.name: metadata.unit_of(v) for v in md.modelVariables}
+
+        units = {f"{name}.{k}": u for name, comp in self.job.components.items() for k, u in of(comp["fmu"]).items()}
+        swaps = {(k[:-len(".model")], str(v)) for over in overrides for k, v in over.items() if k.endswith(".model")}
+        for comp, model in sorted(swaps):
+            if isinstance(self.job.models.get(model), str):  # else the points that swap it in failed
+                for k, u in of(self.job.models[model]).items():
+                    units.setdefault(f"{comp}.{k}", u)
+        return units
+
     def run(self, points, on_result, chunk=None, in_flight=None):
         """Run ``points`` = [(id, overrides)], calling ``on_result(result)`` once per point as each
         finishes. A point whose worker died is run again (orchestrator.sweep_faults)."""
@@ -202,6 +223,7 @@ def _describe(out: Path, system, source, sweep: Sweep, evaluator: Evaluator | No
             "versions": metadata.versions(), "command": sys.argv[:],
             "meta": metadata.describe(system)}  # parameters, models, experiment: what the report shows
     if evaluator is not None:
+        info["meta"]["units"] = evaluator.units(p.overrides for p in sweep.points)
         info["fmus_sha256"] = {n: c["fmu"] for n, c in evaluator.job.components.items()}
         info["models_sha256"] = evaluator.job.models
         info["files_sha256"] = evaluator.job.files

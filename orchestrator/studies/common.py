@@ -30,7 +30,7 @@ def check_steps(study: str, runs: dict[str, float], step_size: float | None) -> 
 
 def run_into(system, out: Path, name: str, record, step_size=None, label=None):
     """Run with the evaluation criteria and ``record`` kept; results + metadata in out/name.parquet."""
-    crit = [f"eval.{c}" for c in CRITERIA_NEEDED if _has(system, c)]
+    crit = _criteria(system)
     result = run(system, record=list(record) + crit, output_interval=SAMPLE, step_size=step_size,
                  output=Path(out) / f"{name}.parquet", label=label or name)
     return result.frame, criteria(result.frame), result.meta
@@ -41,11 +41,18 @@ CRITERIA_NEEDED = ("tire.dynamic.rms", "tire.dynamic_rms", "body.rms", "body.wei
                    "pitch.rms", "roll.rms", "FL.tire.dynamic.rms", "RL.tire.dynamic.rms")
 
 
-def _has(system, criterion):
-    import fmus
+def _criteria(system) -> list[str]:
+    """The CRITERIA_NEEDED the system's evaluation FMU gives, as 'eval.<criterion>', read from its
+    model description (declaring the Evaluation models to look them up took 6.2 s of a 22 s
+    `cosim study lev --duration 2`)."""
+    from cosim.systems.build import component_fmu
+    from cosim.systems.descriptions import read
 
     spec = system.components.get("eval")
-    return spec is not None and any(v.name == criterion for v in fmus.get(spec.model).variables)
+    if spec is None:
+        return []
+    names = {v.name for v in read(component_fmu(system, spec)).modelVariables}
+    return [f"eval.{c}" for c in CRITERIA_NEEDED if c in names]
 
 
 def difference_table(rows, reference, variant) -> pd.DataFrame:
