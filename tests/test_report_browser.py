@@ -1,21 +1,33 @@
 """Every page the commands write, opened in a real browser (Debian's headless Chromium, driven by
 playwright): `cosim report` of a run and of a sweep, `cosim optimize` and `cosim study lev`, each on
-a short run.  On each page every image loads (decoded, width > 0), every link is relative, stays
-inside the results folder and names a file or folder that exists, and the console shows no error.
-Without the browser or playwright the test is skipped and says which one is missing."""
+the smallest input that still writes every part of its page (a page's figures and links do not depend
+on how long the runs are: 1 s runs, a sweep of 2 x 2 points, an optimization of one generation).  On
+each page every image loads (decoded, width > 0), every link is relative, stays inside the results
+folder and names a file or folder that exists, and the console shows no error.  Without the browser
+or playwright the test is skipped and says which one is missing.
+
+The commands run in this process (cli.main, as the `cosim` executable calls it: a subprocess per
+command cost each its start-up and imports, 2 s CPU for a report; tests/test_orchestrator_cli.py and
+the others run each command as a user types it), the sweep and the optimization on one Dask cluster
+(--scheduler) instead of one each."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 import shutil
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 import pytest
-from test_orchestrator_cli import ROOT, SYSTEM, cosim
+from test_orchestrator_cli import ROOT, SYSTEM
+
+from orchestrator import cli
 
 BROWSER = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
 LEV = ROOT / "systems" / "lev_quarter.toml"
+RUN_S = 1.0  # [s] every run; the page of a 1 s run has every figure, table and link of a 200 s one
 
 
 def _short(name: str, path: Path, **changes) -> Path:
@@ -28,32 +40,47 @@ def _short(name: str, path: Path, **changes) -> Path:
     return path
 
 
+def cosim(*args) -> tuple[int, str]:
+    """`cosim ARGS` in this process: (exit code, what it printed to stderr)."""
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = cli.main([str(a) for a in args])
+    return code, err.getvalue()
+
+
 @pytest.fixture(scope="module")
 def pages(browser, tmp_path_factory):
+    from dask.distributed import Client
+
+    from orchestrator.cluster import local_cluster
+
     root = tmp_path_factory.mktemp("pages")
     written = {}
     run = root / "run"
-    res = cosim("run", SYSTEM, "--stop-time", "2", "-o", run / "qc.parquet")
-    assert res.returncode == 0, res.stderr
-    res = cosim("report", run / "qc.parquet")
-    assert res.returncode == 0, res.stderr
+    code, err = cosim("run", SYSTEM, "--stop-time", RUN_S, "-o", run / "qc.parquet")
+    assert code == 0, err
+    code, err = cosim("report", run / "qc.parquet")
+    assert code == 0, err
     written["run report"] = (run, run / "qc_report" / "index.html")
 
-    sweep_file = _short("lev_corner_sweep.toml", root / "sweep.toml", stop_time=2.0)
-    res = cosim("sweep", LEV, sweep_file, "-o", root / "sweep", "--workers", "1")
-    assert res.returncode == 0, res.stderr
-    res = cosim("report", root / "sweep")
-    assert res.returncode == 0, res.stderr
-    written["sweep report"] = (root / "sweep", root / "sweep" / "report" / "index.html")
-
-    opt_file = _short("lev_split_carrier_optimize.toml", root / "opt.toml", stop_time=2.0, popsize=4, maxiter=2,
+    # the corner swap (bars by variant) crossed with two dampings (criteria against d_bw): 4 points
+    sweep_file = _short("lev_corner_sweep.toml", root / "sweep.toml", stop_time=RUN_S)
+    sweep_file.write_text(sweep_file.read_text().replace("[800.0, 1000.0, 1300.0]", "[800.0, 1300.0]"))
+    opt_file = _short("lev_split_carrier_optimize.toml", root / "opt.toml", stop_time=RUN_S, popsize=4, maxiter=1,
                       grid=2)
-    res = cosim("optimize", LEV, opt_file, "-o", root / "opt", "--workers", "1")
-    assert res.returncode in (0, 3), res.stderr  # 3: not converged in 2 generations, the page is written
+    with local_cluster(1) as cluster, Client(cluster):
+        at = ("--scheduler", cluster.scheduler_address)
+        code, err = cosim("sweep", LEV, sweep_file, "-o", root / "sweep", *at)
+        assert code == 0, err
+        code, err = cosim("optimize", LEV, opt_file, "-o", root / "opt", *at)
+        assert code in (0, 3), err  # 3: not converged in 1 generation, the page is written
+    code, err = cosim("report", root / "sweep")
+    assert code == 0, err
+    written["sweep report"] = (root / "sweep", root / "sweep" / "report" / "index.html")
     written["optimize"] = (root / "opt", root / "opt" / "index.html")
 
-    res = cosim("study", "lev", "--duration", "2", "-o", root / "lev", "--workers", "1")
-    assert res.returncode == 0, res.stderr
+    code, err = cosim("study", "lev", "--duration", RUN_S, "-o", root / "lev", "--workers", "1")
+    assert code == 0, err
     for index in sorted((root / "lev").rglob("index.html")):
         written[f"study lev {index.parent.relative_to(root / 'lev')}"] = (root / "lev", index)
     return written
