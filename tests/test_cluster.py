@@ -6,11 +6,9 @@ equal `cosim run` of each point on the client bit for bit."""
 
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -39,11 +37,19 @@ SWEEP = SETTINGS + """[parameters]
 """
 
 
-def client_system(folder: Path, fmi_version: int = 2) -> Path:
-    """The LEV quarter car with FMU files (of ``fmi_version``) in ``folder`` and a measured road (CSV) there too."""
-    fmu_dir = folder / "fmus"
-    files = {model: export(fmus.get(model), fmu_dir, fmi_version=fmi_version).path.relative_to(folder)
-             for model in ("QuarterBody", "QuarterCar", "Tire", "Road", "EvaluationQuarter")}
+def client_system(folder: Path, fmu_dir: Path, fmi_version: int = 2) -> Path:
+    """The LEV quarter car with FMU files (of ``fmi_version``) in ``folder`` and a measured road (CSV) there too.
+
+    The FMUs are copies of the session's exports (``fmu_dir``, which other tests fill too):
+    compiling five of them again here cost 8-16 s of this file's set-up, and the copies in
+    ``folder`` are what the sweep ships and then deletes."""
+    files = {}
+    for model in ("QuarterBody", "QuarterCar", "Tire", "Road", "EvaluationQuarter"):
+        built = export(fmus.get(model), fmu_dir, fmi_version=fmi_version).path
+        copy = folder / "fmus" / built.relative_to(fmu_dir)
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(built, copy)
+        files[model] = copy.relative_to(folder)
     x = np.linspace(0.0, 100.0, 2001)
     rng = np.random.default_rng(3)
     left = 0.01 * np.sin(2 * np.pi * x / 7.0) + 0.002 * np.convolve(rng.standard_normal(x.size), np.ones(9) / 9, "same")
@@ -80,12 +86,9 @@ def cluster(tmp_path_factory):
                              "--dashboard-address", "127.0.0.1:0",
                              "--scheduler-file", str(root / "scheduler" / "scheduler.json")],
                             root / "scheduler", root / "scheduler.log"))
-        file = root / "scheduler" / "scheduler.json"
-        deadline = time.monotonic() + 600  # a guard: the file is the scheduler saying it is up
-        while not file.is_file() and time.monotonic() < deadline:
-            assert procs[0].poll() is None, (root / "scheduler.log").read_text()
-            time.sleep(0.05)
-        address = json.loads(file.read_text())["address"]
+        # the file is the scheduler saying it is up
+        address = process_support.scheduler_address(root / "scheduler" / "scheduler.json", procs[0],
+                                                     root / "scheduler.log")
         for k in (1, 2):
             folder = root / f"worker{k}"
             folder.mkdir()
@@ -103,10 +106,10 @@ def cluster(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def swept(cluster, tmp_path_factory, monkeypatch_module):
+def swept(cluster, tmp_path_factory, monkeypatch_module, fmu_dir):
     address, root = cluster
     client_dir = tmp_path_factory.mktemp("client")
-    system = client_system(client_dir)
+    system = client_system(client_dir, fmu_dir)
     (client_dir / "sweep.toml").write_text(SWEEP)
     plan = sweep_file.read(client_dir / "sweep.toml")
     fresh = {p.id: run.run(system, overrides=p.overrides, stop_time=1.0, output_interval=0.01, progress=False)
@@ -187,11 +190,11 @@ SWEEP_FMI3 = SETTINGS + """[parameters]
 
 
 @pytest.fixture(scope="module")
-def swept_fmi3(cluster, tmp_path_factory):
+def swept_fmi3(cluster, tmp_path_factory, fmu_dir):
     """The same cluster (no C compiler on the workers' PATH) sweeping a system of FMI 3.0 FMUs."""
     address, _ = cluster
     client_dir = tmp_path_factory.mktemp("client_fmi3")
-    system = client_system(client_dir, fmi_version=3)
+    system = client_system(client_dir, fmu_dir, fmi_version=3)
     (client_dir / "sweep.toml").write_text(SWEEP_FMI3)
     plan = sweep_file.read(client_dir / "sweep.toml")
     fresh = {p.id: run.run(system, overrides=p.overrides, stop_time=1.0, output_interval=0.01, progress=False)

@@ -13,7 +13,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -80,10 +79,7 @@ def _scheduler(root: Path, tls: dict, procs: list) -> Path:
                          "--no-dashboard", "--dashboard-address", "127.0.0.1:0",  # as in test_cluster.py
                          "--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"],
                          "--scheduler-file", file], root / "scheduler"))
-    deadline = time.monotonic() + 600  # a guard: the file is the scheduler saying it is up
-    while not file.is_file():
-        assert procs[-1].poll() is None and time.monotonic() < deadline, (root / "scheduler" / "log").read_text()
-        time.sleep(0.05)
+    process_support.scheduler_address(file, procs[-1], root / "scheduler" / "log")  # the scheduler saying it is up
     return file
 
 
@@ -184,8 +180,10 @@ def test_an_address_nobody_answers_at_is_one_line(faulty, tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     system, plan_file = faulty
+    # the closed port refuses at once; Dask's connect timeout (its documented
+    # distributed.comm.timeouts.connect, 30 s by default) only bounds how long it retries
     res = cosim("sweep", system, plan_file, "-o", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}",
-                env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"})
+                env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "0.5s"})
     _refused(res, tmp_path / "out", f"cosim: scheduler tcp://127.0.0.1:{port}: cannot connect")
 
 
@@ -197,7 +195,7 @@ def test_a_scheduler_without_workers_is_one_line(tls_cluster, faulty, tmp_path):
         file = _scheduler(tmp_path, tls, procs)
         address = json.loads(file.read_text())["address"]
         res = cosim("sweep", system, plan_file, "-o", tmp_path / "out", "--scheduler-file", file, *_tls_args(tls),
-                    env={"DASK_COSIM__WORKER_WAIT": "2s"})
+                    env={"DASK_COSIM__WORKER_WAIT": "0.5s"})  # cosim.worker-wait, docs/cluster.md; no worker ever comes
     finally:
         process_support.stop(procs, timeout=60)
-    _refused(res, tmp_path / "out", f"cosim: scheduler {address}: no worker joined within 2 s")
+    _refused(res, tmp_path / "out", f"cosim: scheduler {address}: no worker joined within 0.5 s")

@@ -228,12 +228,13 @@ def test_a_worker_killed_mid_point_is_not_the_points_fault_it_runs_again_and_com
 
 
 def measured_point_s(faulty, client, folder) -> float:
-    """The longest of four ordinary points on this machine now, each timed by its worker, on workers
-    started just now: a worker's first point imports the simulation and loads the FMU (0.06 to
-    0.08 s against 0.016 s for the next ones; 0.5 s when the binary's first load check runs too,
-    measured on a lightly loaded machine), and in a test that ends a worker a point may run on the
-    one that replaces it."""
-    client.restart(timeout=600)  # a guard: returns when both workers are back
+    """The longest of four ordinary points on this machine now, each timed by its worker, on the
+    workers of ``client`` that ran nothing yet (own_client's, started for the test): a worker's
+    first point imports the simulation and loads the FMU (0.06 to 0.08 s against 0.016 s for the
+    next ones; 0.5 s when the binary's first load check runs too, measured on a lightly loaded
+    machine), and in a test that ends a worker a point may run on the one that replaces it."""
+    # a guard that the workers are that new (client.restart here cost 2-5 s a test)
+    assert set(client.run(lambda dask_worker: dask_worker.state.executed_count).values()) == {0}
     table = sweep.run_sweep(faulty, plan(n=4, delay=1e-3), folder, client=client, progress=False, chunk=1)
     assert (table["status"] == "ok").all()
     return float(table["elapsed_s"].max())
@@ -309,8 +310,10 @@ def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_
     # arrives however fast or slow the machine (a held point is submitted only after three
     # others finished: six tasks of one point are in flight); the rerun goes with the hold file
     # gone. The free points take 10 x 0.15 s each, 6 s on two workers at the least, so one of
-    # them finishes after the progress line's first 5 s: a progress line says it.
-    delays = [0.15 + 1e-4 * k for k in range(n)]
+    # them finishes after the progress line's first 5 s: a progress line says it. The held
+    # points sleep at most 2 ms a step (the hold, not a delay, keeps them running in the first
+    # sweep), so the rerun computes its 12 points in well under a second, not in 9 s.
+    delays = [(0.15 if k < free else 0.0) + 1e-4 * k for k in range(n)]
     (tmp_path / "sweep.toml").write_text(INTERRUPTED.format(delays=", ".join(f"{d:.4f}" for d in delays),
                                                             holds=", ".join("0.0" if k < free else "1.0"
                                                                             for k in range(n))))
