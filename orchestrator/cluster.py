@@ -105,6 +105,28 @@ def local_cluster(workers: int, **options) -> LocalCluster:  # noqa: F821
                         scheduler_kwargs={"dashboard_address": f"{HOST}:0"}, **options)
 
 
+ABANDON_WAIT = 0.5  # s a worker whose points are given up gets to stop by itself (Dask's nanny: 0.8 x 5 s)
+
+
+def close_local(cluster, abandoned: bool = False) -> None:
+    """Close a local cluster. ``abandoned``: the run ends with points still running (Ctrl-C, an
+    error), whose results nobody waits for. A worker held in an FMU's native code cannot stop by
+    itself, and each nanny waited 4 s for it before killing it (`cosim sweep` took 4.5 s to end
+    after Ctrl-C); now it waits ABANDON_WAIT s. A normal end leaves no task running, so every
+    worker stops at once and Dask's own wait stays."""
+    if abandoned:
+        import asyncio
+        import contextlib
+
+        async def kill():
+            await asyncio.gather(*(w.close(timeout=ABANDON_WAIT) for w in list(cluster.workers.values())),
+                                 return_exceptions=True)
+
+        with contextlib.suppress(Exception):  # the close below still ends every worker, only slower
+            cluster.sync(kill)
+    cluster.close()
+
+
 def connect(scheduler: Scheduler) -> "Client":  # noqa: F821
     """A client of the running scheduler, with a worker joined; ClusterError naming the address
     and the cause otherwise."""

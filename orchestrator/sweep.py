@@ -26,7 +26,14 @@ from pathlib import Path
 import pandas as pd
 
 from . import fingerprint, metadata, shipping, study_check, sweep_faults, sweep_store
-from .cluster import ClusterError, Scheduler, connect, local_cluster, wait_for_workers
+from .cluster import (
+    ClusterError,
+    Scheduler,
+    close_local,
+    connect,
+    local_cluster,
+    wait_for_workers,
+)
 from .progress import Bar
 from .run import prepare
 from .sweep_file import Sweep
@@ -271,6 +278,7 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
     cluster = None
     if own:  # before the folder is made: a scheduler that cannot run the points leaves nothing behind
         client, cluster = start_client(scheduler, workers)
+    ended = False
     try:
         if restart:
             fingerprint.clear(out)
@@ -309,9 +317,10 @@ def run_sweep(system, sweep: Sweep, out: str | Path, *, workers: int = 2, schedu
         if stats is not None:
             stats.update(points=len(todo), bookkeeping_s=bookkeeping, pack_s=t_pack,
                          run_s=time.perf_counter() - t_run)
+        ended = True
     finally:
         if own:
             client.close()
             if cluster is not None:
-                cluster.close()
+                close_local(cluster, abandoned=not ended)  # interrupted: its points in flight are given up
     return write_table(out, sweep)

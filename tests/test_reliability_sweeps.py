@@ -308,12 +308,13 @@ def test_an_interrupted_sweep_keeps_every_finished_point_and_the_rerun_computes_
     n, free = 20, 8
     # the points after the first 8 are held, so the sweep is still running when the interrupt
     # arrives however fast or slow the machine (a held point is submitted only after three
-    # others finished: six tasks of one point are in flight); the rerun goes with the hold file
-    # gone. The free points take 10 x 0.15 s each, 6 s on two workers at the least, so one of
-    # them finishes after the progress line's first 5 s: a progress line says it. The held
-    # points sleep at most 2 ms a step (the hold, not a delay, keeps them running in the first
-    # sweep), so the rerun computes its 12 points in well under a second, not in 9 s.
-    delays = [(0.15 if k < free else 0.0) + 1e-4 * k for k in range(n)]
+    # others finished: six tasks of one point are in flight, and Dask runs them in the order
+    # they came, so no held point takes a worker a free one waits for); the rerun goes with the
+    # hold file gone. The first point sleeps 10 x 0.55 s: it ends more than 5 s after the
+    # progress started, so a progress line says it (lines come every 5 s, at a point's end).
+    # The others sleep 0.1 to 2 ms a step: a sweep of 1.5 s points (6 s of them on two workers,
+    # half of them computed again by the rerun) cost 9 s more and showed nothing more.
+    delays = [(0.55 if k == 0 else 0.0) + 1e-4 * k for k in range(n)]
     (tmp_path / "sweep.toml").write_text(INTERRUPTED.format(delays=", ".join(f"{d:.4f}" for d in delays),
                                                             holds=", ".join("0.0" if k < free else "1.0"
                                                                             for k in range(n))))
