@@ -23,8 +23,9 @@ A, F0, F1, T = 0.005, 0.5, 20.0, 5.0  # the road of systems/quarter_car.toml: a 
 
 
 @pytest.fixture(scope="module")
-def rig(fmu_dir):
-    return resolve(build(load_system(QUARTER_CAR), fmu_dir))
+def rig():
+    # every model of a system is built into the export cache the whole suite shares (shared_fmus.py)
+    return resolve(build(load_system(QUARTER_CAR)))
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +119,7 @@ def test_compiled_loop_equals_the_python_loop_bit_for_bit_in_multirate(rig, name
     system = load_system(QUARTER_CAR)
     system.components["body"].step_multiple = 2
     system.components["car"].step_multiple = 3
-    multirate = resolve(build(system, rig.fmus["car"].parent))
+    multirate = resolve(build(system))
     record = ["body.body.a", "car.hub.z", "tire.tire.F", "car.travel"]
     slow, fast = (simulate(multirate, algorithm=algorithms.make(name, 1e-3, extrapolate), record=record,
                            fast=fast, stop_time=0.5) for fast in (False, True))
@@ -134,7 +135,7 @@ def test_step_multiples_of_a_long_common_period_run_in_the_python_loop(rig):
     system = load_system(QUARTER_CAR)
     system.components["body"].step_multiple = 7
     system.components["car"].step_multiple = 11
-    multirate = resolve(build(system, rig.fmus["car"].parent))
+    multirate = resolve(build(system))
     assert 7 * 11 > program.MAX_PERIOD
     ex = Execution.create(multirate)
     try:
@@ -149,13 +150,13 @@ def test_step_multiples_of_a_long_common_period_run_in_the_python_loop(rig):
     assert np.array_equal(slow.values, fast.values)
 
 
-def test_same_ssp_in_ecos_and_here_agrees_to_1e9(rig, tmp_path, fmu_dir):
+def test_same_ssp_in_ecos_and_here_agrees_to_1e9(rig, tmp_path):
     ecospy = require_ecospy()
     from cosim.systems.ssp import write_ssp
 
-    ssp = write_ssp(rig.system, tmp_path / "qc.ssp", fmu_dir)
+    ssp = write_ssp(rig.system, tmp_path / "qc.ssp")
     ours = simulate(load_system(ssp), algorithm=algorithms.make("jacobi-simultaneous", 1e-3, False),
-                    record=["body.mount.z", "car.hub.z"], fmu_dir=fmu_dir)
+                    record=["body.mount.z", "car.hub.z"])
     theirs = {"body.mount.z": [], "car.hub.z": []}
     with ecospy.EcosSimulation(ssp_path=str(ssp), step_size=1e-3) as sim:
         sim.init(parameter_set="initialValues")
@@ -173,7 +174,7 @@ def test_multirate_slow_body_stays_close_and_differs_from_single_rate(rig, refer
     ts, acc = reference
     system = load_system(QUARTER_CAR)
     system.components["body"].step_multiple = 2
-    slow_body = resolve(build(system, rig.fmus["car"].parent))
+    slow_body = resolve(build(system))
     df = simulate(slow_body, algorithm=algorithms.make("jacobi", 1e-3, True), record=["body.body.a"],
                   output_interval=0.01)
     base = simulate(rig, algorithm=algorithms.make("jacobi", 1e-3, True), record=["body.body.a"],
@@ -191,7 +192,7 @@ def test_adaptive_step_meets_its_tolerance_and_rolls_back(rig, reference):
     assert alg.accepted > 0 and alg.rejected > 0  # the 20 Hz end of the sweep forces smaller steps
 
 
-def test_adaptive_refuses_fmus_without_fmu_state(rig, tmp_path, fmu_dir):
+def test_adaptive_refuses_fmus_without_fmu_state(rig, tmp_path):
     system = load_system(QUARTER_CAR)
     src = rig.fmus["tire"]
     dst = tmp_path / "Tire.fmu"
@@ -204,10 +205,10 @@ def test_adaptive_refuses_fmus_without_fmu_state(rig, tmp_path, fmu_dir):
     system.components["tire"].model, system.components["tire"].fmu = None, str(dst)
     with pytest.raises(CosimError, match=r"adaptive stepping rolls back through fmi2GetFMUstate/fmi2SetFMUstate, "
                                          r"which tire cannot do"):
-        simulate(resolve(build(system, fmu_dir)), algorithm="adaptive", stop_time=0.1)
+        simulate(resolve(build(system)), algorithm="adaptive", stop_time=0.1)
 
 
-def test_algebraic_loop_is_reported_with_its_cycle(tmp_path, fmu_dir):
+def test_algebraic_loop_is_reported_with_its_cycle(tmp_path):
     from cosim import Model, export
 
     m = Model("Gain", "y = 2 u, direct feedthrough")
@@ -218,17 +219,17 @@ def test_algebraic_loop_is_reported_with_its_cycle(tmp_path, fmu_dir):
                       tmp_path / "loop.toml")
     with pytest.raises(AlgebraicLoopError, match=r"algebraic loop through direct feedthrough: "
                                                  r"(a\.u -> b\.u -> a\.u|b\.u -> a\.u -> b\.u)"):
-        Execution.create(resolve(build(load_system(path), fmu_dir)))
+        Execution.create(resolve(build(load_system(path))))
 
 
-def test_rig_starts_at_rest_and_an_inconsistent_corner_is_named(rig, fmu_dir):
+def test_rig_starts_at_rest_and_an_inconsistent_corner_is_named(rig):
     system = load_system(QUARTER_CAR)
     system.components["road"].parameters["profile"] = "flat"
-    ex = Execution.create(resolve(build(system, fmu_dir)))
+    ex = Execution.create(resolve(build(system)))
     assert ex.check_at_rest(tol=1e-9) == []
     ex.free()
     system.components["car"].parameters["m_b"] = 450.0  # body is 400 kg: the preload is 50 kg g too high
-    ex = Execution.create(resolve(build(system, fmu_dir)))
+    ex = Execution.create(resolve(build(system)))
     moving = ex.check_at_rest(tol=1e-9)
     ex.free()
     assert {c for c, _, _ in moving} == {"body", "car"}
@@ -248,16 +249,16 @@ def test_results_round_trip_through_parquet_and_csv(rig, tmp_path):
         assert np.allclose(back.values, df.values, rtol=1e-15 if suffix == ".parquet" else 1e-12)
 
 
-def test_equilibrium_check_names_the_component_that_does_not_start_at_rest(fmu_dir):
+def test_equilibrium_check_names_the_component_that_does_not_start_at_rest():
     from cosim.errors import NotAtRestError
     from cosim.simulation.equilibrium import check_at_rest
 
     system = load_system(QUARTER_CAR)  # a swept-sine road: only flat roads are at rest
-    check_at_rest(system, tol=1e-9, fmu_dir=fmu_dir)
+    check_at_rest(system, tol=1e-9)
     system.components["tire"].parameters["F_static"] = 4000.0  # the corner weighs 4315 N
     with pytest.raises(NotAtRestError, match=r"quarter_car.toml: the system does not start at rest on a flat "
                                              r"road \(car: der\(hub.v\) = -7.87"):
-        check_at_rest(system, tol=1e-9, fmu_dir=fmu_dir)
+        check_at_rest(system, tol=1e-9)
 
 
 def test_compiled_loop_records_integer_and_boolean_outputs_like_the_python_loop(rig):
@@ -271,14 +272,14 @@ def test_compiled_loop_records_integer_and_boolean_outputs_like_the_python_loop(
 @pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("jacobi", True), ("gauss-seidel", False),
                                                ("jacobi-simultaneous", True), ("gauss-seidel", "past-outputs"),
                                                ("jacobi", "past-outputs")])
-def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, extrapolate):
+def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(name, extrapolate):
     # 10 FMUs with feedthrough between body and corners: the plans the algorithms build
     # (step order, refreshed and end-of-step inputs) reach every branch of the compiled loop
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
     system = vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4, "speed": 20.0}, stop_time=0.2)
-    resolved = resolve(build(system, fmu_dir))
+    resolved = resolve(build(system))
     # every output of every component, the evaluation's (a sink fed by all corners) included
     slow = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), fast=False)
     fast = simulate(resolved, algorithm=algorithms.make(name, 1e-3, extrapolate), fast=True)
@@ -287,11 +288,11 @@ def test_compiled_loop_equals_the_python_loop_on_a_full_vehicle(fmu_dir, name, e
     assert slow.shape == fast.shape and np.array_equal(slow.values, fast.values, equal_nan=True)
 
 
-def test_gauss_seidel_steps_every_slave_after_those_that_feed_it_outside_a_cycle(fmu_dir):
+def test_gauss_seidel_steps_every_slave_after_those_that_feed_it_outside_a_cycle():
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
-    resolved = resolve(build(vehicle_system(layout.full_vehicle("QuarterCar"), stop_time=0.01), fmu_dir))
+    resolved = resolve(build(vehicle_system(layout.full_vehicle("QuarterCar"), stop_time=0.01)))
     ex = Execution.create(resolved)
     try:
         order = [s.name for s in algorithms.step_order(ex)]
@@ -313,7 +314,7 @@ def test_gauss_seidel_steps_every_slave_after_those_that_feed_it_outside_a_cycle
 
 
 @pytest.mark.parametrize("name, extrapolate", [("gauss-seidel", True), ("gauss-seidel", False), ("jacobi", True)])
-def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_its_order(fmu_dir, name, extrapolate):
+def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_its_order(name, extrapolate):
     # the compiled loop's program is recorded from the algorithm's own code (fastloop/record.py)
     # and optimized (fastloop/program.py): every call it makes is one the Python loop makes too, so
     # per step it moves at most as many values each way and steps every slave once, in the
@@ -323,8 +324,7 @@ def test_the_compiled_program_moves_no_more_than_the_python_loop_and_steps_in_it
     from fmus.vehicles import layout
     from orchestrator.systems import vehicle_system
 
-    resolved = resolve(build(vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4}, stop_time=0.01),
-                       fmu_dir))
+    resolved = resolve(build(vehicle_system(layout.full_vehicle("QuarterCar"), road={"iso.class": 4}, stop_time=0.01)))
     ex = Execution.create(resolved)
     try:
         algorithm = algorithms.make(name, 1e-3, extrapolate)
@@ -409,7 +409,7 @@ def test_the_compiled_program_reads_an_output_without_declared_dependencies_agai
     assert any(o.kind == program.GET and o.slave == 1 for o in ops[first_set:])
 
 
-def test_extrapolation_from_the_system_file_the_ssp_archive_and_the_default(rig, tmp_path, fmu_dir):
+def test_extrapolation_from_the_system_file_the_ssp_archive_and_the_default(rig, tmp_path):
     # [experiment] extrapolation in the TOML file runs the algorithm of that name, survives an SSP
     # archive, and when unset picks output derivatives if every source FMU gives them, else past outputs
     from cosim.systems.ssp import write_ssp
@@ -423,15 +423,15 @@ def test_extrapolation_from_the_system_file_the_ssp_archive_and_the_default(rig,
     system.base_dir = QUARTER_CAR.parent
     assert system.experiment.extrapolation == "past-outputs"
     record = ["body.body.a"]
-    from_file = simulate(resolve(build(system, fmu_dir)), record=record, stop_time=0.5)
+    from_file = simulate(resolve(build(system)), record=record, stop_time=0.5)
     named = simulate(rig, algorithm=algorithms.make("jacobi", 1e-3, "past-outputs"), record=record, stop_time=0.5)
     derivatives = simulate(rig, algorithm=algorithms.make("jacobi", 1e-3, True), record=record, stop_time=0.5)
     assert np.array_equal(from_file.values, named.values) and not np.array_equal(named.values, derivatives.values)
-    assert load_system(write_ssp(system, tmp_path / "past.ssp", fmu_dir)).experiment.extrapolation == "past-outputs"
+    assert load_system(write_ssp(system, tmp_path / "past.ssp")).experiment.extrapolation == "past-outputs"
 
     path.write_text(text.replace('"past-outputs"', '"second-order"'))
     with pytest.raises(CosimError, match=r"past.toml.*unknown extrapolation 'second-order'.*past-outputs"):
-        resolve(build(read_toml(path), fmu_dir))
+        resolve(build(read_toml(path)))
 
     ex = Execution.create(rig)
     try:

@@ -11,9 +11,8 @@ from ecos_support import require_ecospy
 from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from shared_fmus import fmus_of
 
-import fmus
-from cosim import export
 from cosim.errors import FMUError
 from fmus import damper, static_loads
 from fmus.constants import G
@@ -28,8 +27,9 @@ RTOL_ME = 1e-6
 
 
 @pytest.fixture(scope="module")
-def paths(fmu_dir):
-    return {name: export(fmus.get(name), fmu_dir).path for name in NEW}
+def paths():
+    """name -> FMU of each model, from the shared export cache (shared_fmus.py)."""
+    return fmus_of(NEW)
 
 
 def _reference():

@@ -8,9 +8,9 @@ import pytest
 import sympy as sp
 from linear_fmus import MESystem
 from scipy.optimize import curve_fit
+from shared_fmus import fmus_of
 
 import fmus
-from cosim import export
 from cosim.modeling.reference import Monolithic, t
 from cosim.simulation.algorithms import Jacobi
 from cosim.simulation.simulate import simulate
@@ -23,8 +23,9 @@ MODELS = ("QuarterBody", "QuarterCar", "Tire", "SplitCarrier", "LeafEquivalent",
 
 
 @pytest.fixture(scope="module")
-def paths(fmu_dir):
-    return {name: export(fmus.get(name), fmu_dir).path for name in MODELS}
+def paths():
+    """name -> FMU of each model, from the shared export cache (shared_fmus.py)."""
+    return fmus_of(MODELS)
 
 
 def _linear(paths, vehicle, extra=None):

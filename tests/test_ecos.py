@@ -2,6 +2,7 @@
 
 import pytest
 from ecos_support import require_ecospy
+from shared_fmus import fmu
 
 from fmus.constants import G
 
@@ -9,11 +10,11 @@ ecospy = require_ecospy()
 
 
 @pytest.mark.parametrize("name, probe", [("Tire", "tire.F"), ("QuarterCar", "mount.F"), ("QuarterBody", "body.a")])
-def test_loads_and_steps_in_ecos(core_fmus, name, probe):
+def test_loads_and_steps_in_ecos(name, probe):
     from ecospy import EcosSimulation, EcosSimulationStructure
 
     with EcosSimulationStructure() as ss:
-        ss.add_model("m", str(core_fmus[name]))
+        ss.add_model("m", str(fmu(name)))
         with EcosSimulation(structure=ss, step_size=1e-3) as sim:
             sim.init()
             sim.step(500)
@@ -24,16 +25,14 @@ def test_loads_and_steps_in_ecos(core_fmus, name, probe):
 
 
 @pytest.mark.parametrize("name", ["Road", "RoadVariableSpeed"])
-def test_road_in_ecos_gives_the_same_profile_as_fmpy(fmu_dir, name):
+def test_road_in_ecos_gives_the_same_profile_as_fmpy(name):
     """Two independent masters step the same road FMU to the same heights."""
     import numpy as np
     from ecospy import EcosSimulation, EcosSimulationStructure
     from fmpy import simulate_fmu
 
-    import fmus
-    from cosim import export
 
-    path = export(fmus.get(name), fmu_dir).path
+    path = fmu(name)
     with EcosSimulationStructure() as ss:
         ss.add_model("road", str(path))
         with EcosSimulation(structure=ss, step_size=1e-3) as sim:

@@ -8,18 +8,19 @@ from evaluation_support import drive
 from fmi_helpers import Instance
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
+from shared_fmus import fmu
 
 from cosim.errors import FMUError
 from fmus.evaluation_filters import W_E, analog_magnitude
 
 
 @pytest.mark.parametrize("name", ["EvaluationQuarter", "EvaluationVehicle"])
-def test_validates(evaluation_fmus, name):
-    assert validate_fmu(str(evaluation_fmus[name])) == []
+def test_validates(name):
+    assert validate_fmu(str(fmu(name))) == []
 
 
-def test_model_exchange_matches_co_simulation(evaluation_fmus):
-    path = evaluation_fmus["EvaluationQuarter"]
+def test_model_exchange_matches_co_simulation():
+    path = fmu("EvaluationQuarter")
     h, t_end = 1e-3, 6.0
     t = np.arange(int(round(t_end / h)) + 1) * h
     signal = np.array(list(zip(t, np.sin(2 * np.pi * 5.0 * t))), dtype=[("time", float), ("body.a", float)])
@@ -33,8 +34,8 @@ def test_model_exchange_matches_co_simulation(evaluation_fmus):
     assert me["body.weighted_rms"][-1] == pytest.approx(cs["body.weighted_rms"], rel=5e-3)
 
 
-def test_fmu_state_restores_the_criteria(evaluation_fmus):
-    inst = Instance(evaluation_fmus["EvaluationQuarter"], "CS").start()
+def test_fmu_state_restores_the_criteria():
+    inst = Instance(fmu("EvaluationQuarter"), "CS").start()
     h = 1e-3
     for k in range(500):
         inst.set("body.a", math.sin(2 * math.pi * 3.0 * k * h))
@@ -50,8 +51,8 @@ def test_fmu_state_restores_the_criteria(evaluation_fmus):
     inst.free()
 
 
-def test_nan_input_is_refused_with_a_message(evaluation_fmus):
-    inst = Instance(evaluation_fmus["EvaluationQuarter"], "CS").start()
+def test_nan_input_is_refused_with_a_message():
+    inst = Instance(fmu("EvaluationQuarter"), "CS").start()
     with pytest.raises(FMUError):
         inst.set("body.a", float("nan"))
     assert "body.a" in inst.log
@@ -60,8 +61,8 @@ def test_nan_input_is_refused_with_a_message(evaluation_fmus):
 
 @pytest.mark.parametrize("window", ["running_rms.tau", "K.window"])
 @pytest.mark.parametrize("value", [0.0, -1.0])
-def test_non_positive_window_is_refused_with_a_message(evaluation_fmus, window, value):
-    inst = Instance(evaluation_fmus["EvaluationQuarter"], "CS")
+def test_non_positive_window_is_refused_with_a_message(window, value):
+    inst = Instance(fmu("EvaluationQuarter"), "CS")
     with pytest.raises(FMUError):
         inst.set(window, value)
         inst.start()
@@ -69,9 +70,9 @@ def test_non_positive_window_is_refused_with_a_message(evaluation_fmus, window, 
     inst.free()
 
 
-def test_vehicle_pitch_roll_and_combined_value(evaluation_fmus):
+def test_vehicle_pitch_roll_and_combined_value():
     amp_p, amp_r, f = 2.0, 3.0, 1.0
-    out = drive(evaluation_fmus["EvaluationVehicle"],
+    out = drive(fmu("EvaluationVehicle"),
                 {"pitch.a": lambda t: amp_p * np.sin(2 * np.pi * f * t), "roll.a": lambda t: amp_r * np.cos(2 * np.pi * f * t),
                  "driver.a": lambda t: np.sin(2 * np.pi * 5.0 * t)},
                 t_end=10.0, start_values={"t_settle": 4.0},

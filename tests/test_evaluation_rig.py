@@ -8,9 +8,8 @@ bilinear transform (signal.bilinear_zpk, sosfilt) and takes the RMS of the same 
 import numpy as np
 import pytest
 from scipy import signal
+from shared_fmus import fmu
 
-import fmus
-from cosim import export
 from cosim.simulation.algorithms import Jacobi
 from cosim.simulation.simulate import simulate
 from cosim.systems import System
@@ -33,11 +32,11 @@ def analog_wk_sos(fs):
 
 
 @pytest.fixture(scope="module")
-def rig_run(core_fmus, fmu_dir, evaluation_fmus):
-    road = export(fmus.get("Road"), fmu_dir).path
+def rig_run():
+    road = fmu("Road")
     comps = {"road": (road, {"iso.class": 3, "speed": 20.0, "random.seed": 7}),
-             "body": core_fmus["QuarterBody"], "car": core_fmus["QuarterCar"], "tire": core_fmus["Tire"],
-             "eval": (evaluation_fmus["EvaluationQuarter"], {"t_settle": T_SETTLE})}
+             "body": fmu("QuarterBody"), "car": fmu("QuarterCar"), "tire": fmu("Tire"),
+             "eval": (fmu("EvaluationQuarter"), {"t_settle": T_SETTLE})}
     connections = CONNECTIONS + [("road.FL.z", "tire.road.z"), ("road.FL.dz", "tire.road.dz"),
                                  ("body.body.a", "eval.body.a"), ("tire.tire.F", "eval.tire.F"),
                                  ("car.travel", "eval.travel")]

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from evaluation_support import drive
+from shared_fmus import fmu
 
 from fmus import comfort
 from fmus.evaluation_filters import W_K, digital_magnitude
@@ -24,9 +25,9 @@ def gain(f):
 
 
 @pytest.fixture(scope="module")
-def sine_run(evaluation_fmus):
+def sine_run():
     """A 5 Hz sine of amplitude 2 m/s2, evaluated from 5 s to 25 s."""
-    return drive(evaluation_fmus["EvaluationQuarter"], {"body.a": lambda t: 2.0 * np.sin(2 * np.pi * 5.0 * t)},
+    return drive(fmu("EvaluationQuarter"), {"body.a": lambda t: 2.0 * np.sin(2 * np.pi * 5.0 * t)},
                  t_end=25.0, start_values={"t_settle": 5.0, "F_static": F_STATIC},
                  read=["evaluation.duration", "body.rms", "body.peak", "body.weighted_rms", "body.vdv", "body.mtvv",
                        "body.crest_factor", "body.running_rms", "comfort.total", "comfort.class"])
@@ -62,11 +63,11 @@ def test_comfort_class_of_the_total_value(sine_run):
     assert 1.25 <= sine_run["comfort.total"] < 2.0 and sine_run["comfort.class"] == 4  # very uncomfortable
 
 
-def test_a_value_where_the_bands_overlap_has_one_class_in_the_fmu_and_on_the_page(evaluation_fmus):
+def test_a_value_where_the_bands_overlap_has_one_class_in_the_fmu_and_on_the_page():
     # a_w = 0.55 m/s2 lies in Annex C's 0.315-0.63 and 0.5-1 bands: the table's rule (fmus/comfort.py)
     # gives the more severe, class 2 "fairly uncomfortable", in comfort.class and in the report alike
     amplitude = 0.55 * math.sqrt(2) / gain(5.0)
-    out = drive(evaluation_fmus["EvaluationQuarter"], {"body.a": lambda t: amplitude * np.sin(2 * np.pi * 5.0 * t)},
+    out = drive(fmu("EvaluationQuarter"), {"body.a": lambda t: amplitude * np.sin(2 * np.pi * 5.0 * t)},
                 t_end=10.0, start_values={"t_settle": 5.0}, read=["comfort.total", "comfort.class"])
     assert out["comfort.total"] == pytest.approx(0.55, rel=REL)
     assert out["comfort.class"] == comfort.comfort_class(0.55) == 2
@@ -81,9 +82,9 @@ def test_a_value_where_the_bands_overlap_has_one_class_in_the_fmu_and_on_the_pag
     assert alone["verdict"][0] == judged["comfort.class"]
 
 
-def test_sum_of_sines(evaluation_fmus):
+def test_sum_of_sines():
     a1, f1, a2, f2 = 1.0, 4.0, 0.5, 10.0  # no cross terms of the 4th power average out over 0.5 s
-    out = drive(evaluation_fmus["EvaluationQuarter"],
+    out = drive(fmu("EvaluationQuarter"),
                 {"body.a": lambda t: a1 * np.sin(2 * np.pi * f1 * t) + a2 * np.sin(2 * np.pi * f2 * t + 0.3)},
                 t_end=15.0, start_values={"t_settle": 5.0}, read=["body.rms", "body.weighted_rms", "body.vdv"])
     w1, w2 = a1 * gain(f1), a2 * gain(f2)
@@ -94,9 +95,9 @@ def test_sum_of_sines(evaluation_fmus):
     assert out["body.vdv"] == pytest.approx((mean4 * 10.0) ** 0.25, rel=REL)
 
 
-def test_settling_time_excludes_the_transient(evaluation_fmus):
+def test_settling_time_excludes_the_transient():
     # a 50 m/s2 step before t_settle must not reach rms, peak or the tire criteria
-    out = drive(evaluation_fmus["EvaluationQuarter"],
+    out = drive(fmu("EvaluationQuarter"),
                 {"body.a": lambda t: np.where(t < 2.0, 50.0, np.sin(2 * np.pi * 2.0 * t)),
                  "tire.F": lambda t: np.where(t < 2.0, 0.0, F_STATIC)},
                 t_end=12.0, start_values={"t_settle": 2.0, "F_static": F_STATIC},
@@ -106,9 +107,9 @@ def test_settling_time_excludes_the_transient(evaluation_fmus):
     assert out["tire.dynamic.rms"] == 0.0 and out["tire.liftoff.fraction"] == 0.0
 
 
-def test_tire_load_liftoff_and_travel_outside_the_working_space(evaluation_fmus):
+def test_tire_load_liftoff_and_travel_outside_the_working_space():
     amp_F, amp_x, limit = 6000.0, 0.1, 0.05
-    out = drive(evaluation_fmus["EvaluationQuarter"],
+    out = drive(fmu("EvaluationQuarter"),
                 {"tire.F": lambda t: np.maximum(0.0, F_STATIC + amp_F * np.sin(2 * np.pi * 1.0 * t)),
                  "travel": lambda t: amp_x * np.sin(2 * np.pi * 1.0 * t)},
                 t_end=20.0, start_values={"F_static": F_STATIC, "travel.bump": limit, "travel.rebound": -limit},

@@ -9,6 +9,7 @@ within 0.03 dB, i.e. within the rounding of the table to three digits."""
 import numpy as np
 import pytest
 from evaluation_support import drive
+from shared_fmus import fmu
 
 from fmus.evaluation_filters import (
     K_HORIZONTAL,
@@ -57,9 +58,9 @@ def test_discretized_weighting_matches_the_table(weighting, h):
 # FMU check of the formulas: the weighted RMS of a sine (after 4 s of filter settling, over
 # whole periods) is |W(f)| A / sqrt(2); the table value must hold within 0.1 dB at 1 ms
 @pytest.mark.parametrize("freq", [1.0, 5.0, 16.0, 63.0])
-def test_fmu_weighted_rms_of_a_sine_matches_the_table(evaluation_fmus, freq):
+def test_fmu_weighted_rms_of_a_sine_matches_the_table(freq):
     k = list(FREQ).index(freq)
-    out = drive(evaluation_fmus["EvaluationVehicle"],
+    out = drive(fmu("EvaluationVehicle"),
                 {"driver.a": lambda t: np.sin(2 * np.pi * freq * t), "driver.ax": lambda t: np.sin(2 * np.pi * freq * t)},
                 t_end=6.0, start_values={"t_settle": 4.0}, read=["driver.weighted_rms", "driver.x.weighted_rms"])
     for name, weighting in (("driver.weighted_rms", "W_k"), ("driver.x.weighted_rms", "W_d")):

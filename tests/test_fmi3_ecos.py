@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ecos_support import require_ecospy
+from shared_fmus import fmu
 
-import fmus
-from cosim import export, simulate
+from cosim import simulate
 from cosim.systems import load_system
 from cosim.systems.ssp import PARAMETER_SET, write_ssp
 
@@ -19,12 +19,12 @@ PROBES = ["car.hub.z", "body.body.a", "tire.tire.F", "road.FL.z"]
 N, H = 400, 1e-3
 
 
-def _system(fmu_dir, version):
+def _system(version):
     """systems/quarter_car.toml with every component exported as FMI ``version``; Ecos exchanges
     every output before any input and passes no derivatives, so this engine is told to do the same."""
     system = copy.deepcopy(load_system(ROOT / "systems" / "quarter_car.toml"))
     for comp in system.components.values():
-        comp.fmu = str(export(fmus.get(comp.model), fmu_dir, fmi_version=version).path)
+        comp.fmu = str(fmu(comp.model, version))
     system.experiment.stop_time = N * H
     system.experiment.step_size = H
     system.experiment.algorithm = "jacobi-simultaneous"
@@ -43,14 +43,14 @@ def _ecos(ssp):
     return np.array(rows)
 
 
-def test_ssp_of_fmi3_components_runs_in_ecos_as_fmi2_and_here(fmu_dir, tmp_path):
+def test_ssp_of_fmi3_components_runs_in_ecos_as_fmi2_and_here(tmp_path):
     runs = {}
     for version in (2, 3):
-        system = _system(fmu_dir, version)
+        system = _system(version)
         ssp = write_ssp(system, tmp_path / f"quarter_car_fmi{version}.ssp")
         runs[version] = _ecos(ssp)
-    here = simulate(_system(fmu_dir, 2), record=PROBES)[PROBES].to_numpy()[1:]
-    here3 = simulate(_system(fmu_dir, 3), record=PROBES)[PROBES].to_numpy()[1:]
+    here = simulate(_system(2), record=PROBES)[PROBES].to_numpy()[1:]
+    here3 = simulate(_system(3), record=PROBES)[PROBES].to_numpy()[1:]
     scale = np.maximum(1.0, np.max(np.abs(here), axis=0))
     assert np.all(np.ptp(here, axis=0) > 0), "the road must move the car, or nothing is compared"
     assert np.all(np.max(np.abs(runs[3] - runs[2]), axis=0) <= 1e-12 * scale)

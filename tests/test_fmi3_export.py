@@ -14,6 +14,7 @@ from fmi_helpers import Instance, Instance3, without_binaries
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
+from shared_fmus import fmu
 
 import fmus
 from cosim import export
@@ -24,13 +25,12 @@ STOP = 0.3  # [s] long enough for every model's outputs to move, short enough to
 
 
 @pytest.fixture(scope="session")
-def twins(fmu_dir):
-    """name -> (FMI 2.0 path, FMI 3.0 path), exported on first use."""
+def twins():
+    """name -> (FMI 2.0 path, FMI 3.0 path), from the shared export cache (shared_fmus.py) on first use."""
 
     class Lazy(dict):
         def __missing__(self, name):
-            model = fmus.get(name)
-            self[name] = (export(model, fmu_dir).path, export(model, fmu_dir, fmi_version=3).path)
+            self[name] = (fmu(name), fmu(name, 3))
             return self[name]
 
     return Lazy()
@@ -421,11 +421,11 @@ def test_fmpy_rebuilds_the_binary_from_the_build_description(twins, tmp_path):
     assert np.allclose(a["hub.z"], b["hub.z"], rtol=1e-12, atol=1e-15)
 
 
-def test_fmi3_export_is_cached_and_has_its_own_token(twins, fmu_dir):
+def test_fmi3_export_is_cached_and_has_its_own_token(twins):
     p2, p3 = twins["Tire"]
-    again = export(fmus.get("Tire"), fmu_dir, fmi_version=3)
+    again = export(fmus.get("Tire"), fmi_version=3)  # declared again: the key its sources recorded
     assert again.rebuilt is False and again.path == p3
     token = read_model_description(str(p3)).guid
     assert again.guid == token != read_model_description(str(p2)).guid
     with pytest.raises(Exception, match=r"FMI version 4 is not one of 2, 3"):
-        export(fmus.get("Tire"), fmu_dir, fmi_version=4)
+        export(fmus.get("Tire"), fmi_version=4)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from shared_fmus import fmu
 
-import fmus
 from cosim import export, simulate
 from cosim.errors import FMUError
 from cosim.simulation import instance_fmi3
@@ -22,13 +22,13 @@ PROBES = ["car.hub.z", "car.mount.F", "body.body.a", "tire.tire.F"]
 STOP = 0.3  # [s] of the quarter-car sweep: the road has moved the car by then
 
 
-def _quarter_car(fmu_dir, versions, algorithm="gauss-seidel"):
+def _quarter_car(versions, algorithm="gauss-seidel"):
     """systems/quarter_car.toml with the components named in ``versions`` exported as that FMI version."""
     system = copy.deepcopy(load_system(ROOT / "systems" / "quarter_car.toml"))
     system.experiment.stop_time = STOP
     system.experiment.algorithm = algorithm
     for name, comp in system.components.items():
-        comp.fmu = str(export(fmus.get(comp.model), fmu_dir, fmi_version=versions.get(name, 2)).path)
+        comp.fmu = str(fmu(comp.model, versions.get(name, 2)))
     return system
 
 
@@ -40,24 +40,24 @@ def _assert_same(a, b):
 
 
 @pytest.fixture(scope="module")
-def reference(fmu_dir):
+def reference():
     """The all-FMI-2.0 quarter car, per algorithm."""
-    return {alg: simulate(_quarter_car(fmu_dir, {}, alg), record=PROBES)
+    return {alg: simulate(_quarter_car({}, alg), record=PROBES)
             for alg in ("gauss-seidel", "jacobi", "jacobi-simultaneous", "adaptive")}
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi", "jacobi-simultaneous", "adaptive"])
-def test_fmi3_corner_among_fmi2_components_equals_all_fmi2(fmu_dir, reference, algorithm):
-    mixed = _quarter_car(fmu_dir, {"car": 3}, algorithm)
+def test_fmi3_corner_among_fmi2_components_equals_all_fmi2(reference, algorithm):
+    mixed = _quarter_car({"car": 3}, algorithm)
     _assert_same(reference[algorithm], simulate(mixed, record=PROBES))
 
 
-def test_python_loop_equals_compiled_loop_with_fmi3(fmu_dir, reference):
-    mixed = _quarter_car(fmu_dir, {"car": 3})
+def test_python_loop_equals_compiled_loop_with_fmi3(reference):
+    mixed = _quarter_car({"car": 3})
     _assert_same(reference["gauss-seidel"], simulate(mixed, record=PROBES, fast=False))
 
 
-def test_compiled_loop_calls_the_fmi3_functions_themselves(fmu_dir, monkeypatch):
+def test_compiled_loop_calls_the_fmi3_functions_themselves(monkeypatch):
     """The compiled loop calls an FMI 3.0 FMU's own functions (its table of FMI 3.0 signatures),
     not FMI 2.0-signature stand-ins."""
     asked = []
@@ -68,18 +68,18 @@ def test_compiled_loop_calls_the_fmi3_functions_themselves(fmu_dir, monkeypatch)
         return original(self, name)
 
     monkeypatch.setattr(instance_fmi3.FMI3Instance, "function_address", spy)
-    simulate(_quarter_car(fmu_dir, {"car": 3}), record=PROBES, stop_time=0.01)
+    simulate(_quarter_car({"car": 3}), record=PROBES, stop_time=0.01)
     assert {"fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetOutputDerivatives"} <= set(asked)
     assert not [name for name in asked if not name.startswith("fmi3")]
 
 
-def test_all_fmi3_system_equals_all_fmi2(fmu_dir, reference):
+def test_all_fmi3_system_equals_all_fmi2(reference):
     every = {"road": 3, "tire": 3, "car": 3, "body": 3}
-    _assert_same(reference["gauss-seidel"], simulate(_quarter_car(fmu_dir, every), record=PROBES))
+    _assert_same(reference["gauss-seidel"], simulate(_quarter_car(every), record=PROBES))
 
 
-def test_toml_names_an_fmi3_fmu(fmu_dir, reference, tmp_path):
-    corner = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+def test_toml_names_an_fmi3_fmu(reference, tmp_path):
+    corner = fmu("QuarterCar", 3)
     text = (ROOT / "systems" / "quarter_car.toml").read_text().replace(
         'model = "QuarterCar"', f'model = "QuarterCar"\nfmu = "{corner}"')
     text = text.replace("stop_time = 5.0", f"stop_time = {STOP}")
@@ -87,11 +87,11 @@ def test_toml_names_an_fmi3_fmu(fmu_dir, reference, tmp_path):
     path.write_text(text)
     system = load_system(path)
     assert system.components["car"].fmu == str(corner)
-    _assert_same(reference["gauss-seidel"], simulate(system, record=PROBES, fmu_dir=fmu_dir))
+    _assert_same(reference["gauss-seidel"], simulate(system, record=PROBES))
 
 
-def test_ssp_with_fmi3_and_fmi2_components_round_trips(fmu_dir, reference, tmp_path):
-    ssp = write_ssp(_quarter_car(fmu_dir, {"car": 3, "road": 3}), tmp_path / "mixed.ssp")
+def test_ssp_with_fmi3_and_fmi2_components_round_trips(reference, tmp_path):
+    ssp = write_ssp(_quarter_car({"car": 3, "road": 3}), tmp_path / "mixed.ssp")
     back = read_ssp(ssp)
     versions = {name: read_model_description(str(Path(c.fmu) if Path(c.fmu).is_absolute() else back.base_dir / c.fmu))
                 .fmiVersion for name, c in back.components.items()}
@@ -99,8 +99,8 @@ def test_ssp_with_fmi3_and_fmi2_components_round_trips(fmu_dir, reference, tmp_p
     _assert_same(reference["gauss-seidel"], simulate(back, record=PROBES))
 
 
-def test_fmi3_component_errors_name_the_fmi3_call_and_the_fmus_message(fmu_dir):
-    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+def test_fmi3_component_errors_name_the_fmi3_call_and_the_fmus_message():
+    path = fmu("QuarterCar", 3)
     inst = open_instance("car", path, read_model_description(str(path)))
     with pytest.raises(FMUError, match=r"component 'car': setting 'm_w' = -1.0 failed \(error\): "
                                        r"QuarterCar: 'm_w' = -1 kg is outside its allowed range"):
@@ -112,8 +112,8 @@ def test_fmi3_component_errors_name_the_fmi3_call_and_the_fmus_message(fmu_dir):
     inst.free()
 
 
-def test_rates_go_to_the_derivative_inputs(fmu_dir):
-    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+def test_rates_go_to_the_derivative_inputs():
+    path = fmu("QuarterCar", 3)
     inst = open_instance("car", path, read_model_description(str(path)))
     assert inst.can_interpolate_inputs
     mount_z = inst.vars["mount.z"].valueReference
@@ -124,12 +124,12 @@ def test_rates_go_to_the_derivative_inputs(fmu_dir):
     inst.free()
 
 
-def test_a_reset_fmi3_component_runs_as_new(fmu_dir, reference):
+def test_a_reset_fmi3_component_runs_as_new(reference):
     """A sweep reuses loaded FMUs: reset (fmi3Reset) and run again gives the first run's results."""
     from cosim.simulation.execution import Execution
     from cosim.systems import build, resolve
 
-    resolved = resolve(build(_quarter_car(fmu_dir, {"car": 3})))
+    resolved = resolve(build(_quarter_car({"car": 3})))
     ex = Execution.create(resolved)
     try:
         first = simulate(resolved, record=PROBES, execution=ex)
@@ -141,7 +141,7 @@ def test_a_reset_fmi3_component_runs_as_new(fmu_dir, reference):
     _assert_same(reference["gauss-seidel"], first)
 
 
-def test_typed_values_by_fmi3_type_and_arrays_whole(tmp_path, fmu_dir):
+def test_typed_values_by_fmi3_type_and_arrays_whole(tmp_path):
     """The interface's get_values reads a variable by its own type's call, arrays with all their
     values (tests/fmi3_type_fmus.py's ArrayAffine: n = 3, c = [2, 0.5], u = [1, 2, 3] at start)."""
     import fmi3_type_fmus
@@ -154,7 +154,7 @@ def test_typed_values_by_fmi3_type_and_arrays_whole(tmp_path, fmu_dir):
     with pytest.raises(FMUError, match=r"component 'affine': fmi3GetFloat64 failed \(error\)"):
         inst.get_values("Float64", [2])  # one value asked of a pair: the FMU refuses, named by its call
     inst.free()
-    two = export(fmus.get("QuarterCar"), fmu_dir).path
+    two = fmu("QuarterCar")
     inst = open_instance("car", two, read_model_description(str(two)))
     with pytest.raises(FMUError, match="FMI 2.0 has no array variables"):
         inst.get_values("Float64", [0], n_values=2)

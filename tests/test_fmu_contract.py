@@ -9,18 +9,25 @@ import pytest
 from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from shared_fmus import fmus_of
 
 MODELS = ("Tire", "QuarterCar", "QuarterBody")
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_validates_without_a_single_problem(core_fmus, name):
-    assert validate_fmu(str(core_fmus[name])) == []
+@pytest.fixture(scope="module")
+def paths():
+    """name -> FMU of each model, from the shared export cache (shared_fmus.py)."""
+    return fmus_of(MODELS)
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_binary_does_not_link_python(core_fmus, name, tmp_path):
-    with zipfile.ZipFile(core_fmus[name]) as zf:
+def test_validates_without_a_single_problem(paths, name):
+    assert validate_fmu(str(paths[name])) == []
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_binary_does_not_link_python(paths, name, tmp_path):
+    with zipfile.ZipFile(paths[name]) as zf:
         so = zf.extract(f"binaries/linux64/{name}.so", tmp_path)
     needed = subprocess.run(["readelf", "-d", so], capture_output=True, text=True, check=True).stdout
     libs = [line.split("[")[1].rstrip("]") for line in needed.splitlines() if "(NEEDED)" in line]
@@ -51,18 +58,18 @@ CASES = {
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_cosimulation_and_model_exchange_agree(core_fmus, name):
+def test_cosimulation_and_model_exchange_agree(paths, name):
     inputs, outputs = CASES[name]
     signal = sine_input(list(inputs))
     for key, fn in inputs.items():
         signal[key] = fn(signal["time"])
     common = dict(stop_time=2.0, input=signal, output=outputs, output_interval=1e-4)
-    md = read_model_description(str(core_fmus[name]))
+    md = read_model_description(str(paths[name]))
     # FMPy's CS loop holds inputs over a step (its set_input_derivatives option is broken in
     # 0.3.32 for other than 9 inputs), its ME loop interpolates them: at 0.1 ms the hold
     # costs ~5e-4 of the peak on the two-mass corner
-    cs = simulate_fmu(str(core_fmus[name]), fmi_type="CoSimulation", step_size=1e-4, **common)
-    me = simulate_fmu(str(core_fmus[name]), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-9, **common)
+    cs = simulate_fmu(str(paths[name]), fmi_type="CoSimulation", step_size=1e-4, **common)
+    me = simulate_fmu(str(paths[name]), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-9, **common)
     feedthrough = {u.variable.name for u in md.outputs if any(d.causality == "input" for d in u.dependencies)}
     for out in outputs:
         scale = max(np.max(np.abs(cs[out])), 1e-12)
@@ -76,16 +83,16 @@ def test_cosimulation_and_model_exchange_agree(core_fmus, name):
         assert np.max(np.abs(me_out - cs_out)) / scale < 1e-3, out
 
 
-def test_tire_dependencies_are_exactly_its_four_inputs(core_fmus):
-    md = read_model_description(str(core_fmus["Tire"]))
+def test_tire_dependencies_are_exactly_its_four_inputs(paths):
+    md = read_model_description(str(paths["Tire"]))
     outputs = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     assert outputs["tire.F"] == ["hub.v", "hub.z", "road.dz", "road.z"]
     assert outputs["tire.deflection"] == ["hub.z", "road.z"]  # damping does not deflect
     assert outputs["contact"] == ["hub.v", "hub.z", "road.dz", "road.z"]
 
 
-def test_quarter_car_structure_has_no_false_feedthrough(core_fmus):
-    md = read_model_description(str(core_fmus["QuarterCar"]))
+def test_quarter_car_structure_has_no_false_feedthrough(paths):
+    md = read_model_description(str(paths["QuarterCar"]))
     outputs = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     # hub states have no direct feedthrough: no algebraic loop through the tire
     assert outputs["hub.z"] == ["hub.z"] and outputs["hub.v"] == ["hub.v"]
@@ -97,15 +104,15 @@ def test_quarter_car_structure_has_no_false_feedthrough(core_fmus):
     assert derivatives["der(hub.v)"] == ["arb.F", "hub.v", "hub.z", "mount.v", "mount.z", "tire.F"]
 
 
-def test_body_acceleration_feeds_through_from_force_only(core_fmus):
-    md = read_model_description(str(core_fmus["QuarterBody"]))
+def test_body_acceleration_feeds_through_from_force_only(paths):
+    md = read_model_description(str(paths["QuarterBody"]))
     outputs = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     assert outputs["body.a"] == ["mount.F"]
 
 
 @pytest.mark.parametrize("travel", [0.0, 0.1, -0.1])  # free, on the bump stop, on the rebound stop
-def test_directional_derivatives_equal_central_differences(core_fmus, travel):
-    inst = Instance(core_fmus["QuarterCar"], "ME").start()
+def test_directional_derivatives_equal_central_differences(paths, travel):
+    inst = Instance(paths["QuarterCar"], "ME").start()
     x0 = {"hub.z": travel + 0.003, "hub.v": 0.2}
     u0 = {"mount.z": 0.001, "mount.v": -0.1, "tire.F": 4000.0}
     knowns = list(x0) + list(u0)
@@ -138,8 +145,8 @@ def _states(*x):
     return arr, len(x)
 
 
-def test_fmu_state_round_trip_and_serialization_reproduce_the_run(core_fmus):
-    inst = Instance(core_fmus["QuarterCar"], "CS").start()
+def test_fmu_state_round_trip_and_serialization_reproduce_the_run(paths):
+    inst = Instance(paths["QuarterCar"], "CS").start()
     h = 1e-3
 
     def run(k0, k1):
@@ -165,12 +172,12 @@ def test_fmu_state_round_trip_and_serialization_reproduce_the_run(core_fmus):
 
 
 @pytest.mark.parametrize("method", [1, 2])  # RK4, Dormand-Prince
-def test_reading_output_derivatives_before_a_step_leaves_the_step_bit_for_bit_unchanged(core_fmus, method):
+def test_reading_output_derivatives_before_a_step_leaves_the_step_bit_for_bit_unchanged(paths, method):
     # an extrapolating master reads output derivatives before each step; the step takes the state
     # derivatives that evaluated as its first stage, so it must be the step of a master that did not
     h, runs = 1e-3, []
     for read_rates in (False, True):
-        inst = Instance(core_fmus["QuarterCar"], "CS", start_values={"solver.method": method}).start()
+        inst = Instance(paths["QuarterCar"], "CS", start_values={"solver.method": method}).start()
         vr_force, outputs = inst.vr["tire.F"], [inst.vr["hub.z"], inst.vr["mount.F"]]
         for k in range(300):
             inst.set("tire.F", 4314.926 + 1000 * np.sin(2 * np.pi * 5 * k * h))
@@ -183,10 +190,10 @@ def test_reading_output_derivatives_before_a_step_leaves_the_step_bit_for_bit_un
     assert runs[0] == runs[1] and runs[0][0] != 0.0
 
 
-def test_dormand_prince_and_rk4_agree(core_fmus):
+def test_dormand_prince_and_rk4_agree(paths):
     results = []
     for method in (1, 2):
-        inst = Instance(core_fmus["QuarterCar"], "CS", start_values={"solver.method": method}, tolerance=1e-9).start()
+        inst = Instance(paths["QuarterCar"], "CS", start_values={"solver.method": method}, tolerance=1e-9).start()
         for k in range(500):
             inst.set("tire.F", 4314.926 + 1000 * np.sin(2 * np.pi * 5 * k * 1e-3))
             inst.fmu.doStep(k * 1e-3, 1e-3)
@@ -196,8 +203,8 @@ def test_dormand_prince_and_rk4_agree(core_fmus):
     assert z1 == pytest.approx(z2, rel=1e-6) and v1 == pytest.approx(v2, rel=1e-6)
 
 
-def test_output_derivatives_of_states_are_their_derivatives(core_fmus):
-    inst = Instance(core_fmus["QuarterBody"], "CS").start()
+def test_output_derivatives_of_states_are_their_derivatives(paths):
+    inst = Instance(paths["QuarterBody"], "CS").start()
     inst.set("mount.F", 3922.66 + 400.0)
     inst.fmu.doStep(0.0, 0.01)
     dz, dv = inst.fmu.getRealOutputDerivatives([inst.vr["mount.z"], inst.vr["mount.v"]], [1, 1])

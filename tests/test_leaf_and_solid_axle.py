@@ -14,8 +14,8 @@ import pytest
 import sympy as sp
 from fmi_helpers import Instance
 from linear_fmus import MESystem
+from shared_fmus import fmu, fmus_of
 
-import fmus
 from cosim import Model, export
 from cosim.analysis import linearize
 from cosim.analysis.modes import modes
@@ -32,9 +32,9 @@ SHARE = 17 / 35
 
 
 @pytest.fixture(scope="module")
-def paths(fmu_dir):
-    return {name: export(fmus.get(name), fmu_dir).path
-            for name in ("LeafSpring", "SolidAxle", "VehicleBody", "Tire", "QuarterCar")}
+def paths():
+    """name -> FMU of each model, from the shared export cache (shared_fmus.py)."""
+    return fmus_of(("LeafSpring", "SolidAxle", "VehicleBody", "Tire", "QuarterCar"))
 
 
 # ----------------------------------------------------------------- the friction element
@@ -123,13 +123,13 @@ def _driven_corner(path, start, stop_time=2.0, h=1e-3):
     return res["mount.F"], res["travel"]
 
 
-def test_leaf_equivalent_and_leaf_spring_carry_the_one_friction_element(paths, fmu_dir):
+def test_leaf_equivalent_and_leaf_spring_carry_the_one_friction_element(paths):
     """LeafEquivalent's friction is fmus/interleaf_friction.py's, at the leaf as in LeafSpring: with the
     LeafSpring reduced to a plain spring (no leaf mass, no camber, vertical 10 m shackle) both corners on
     the same drive (motion ratio 0.75, a 300 N band over 2 mm) give the same mount.F within 1 N (the
     shackle's residual u^2 term is below 0.1 N at these strokes), while the friction itself moves it by
     over 100 N (LeafEquivalent with the band at 0)."""
-    equivalent = export(fmus.get("LeafEquivalent"), fmu_dir).path
+    equivalent = fmu("LeafEquivalent")
     common = {"m_b": 483.5, "m_w": 60.0, "d_bw": 3000.0, "leaf.rate": 100e3, "leaf.motion_ratio": 0.75,
               "friction.F_c": 300.0, "friction.beta": 0.002}
     F_leaf, travel_leaf = _driven_corner(paths["LeafSpring"], {**common, "leaf.mass": 0.0, "leaf.camber": 0.0,
@@ -276,9 +276,9 @@ def _hand_matrices():
 
 
 @pytest.fixture(scope="module")
-def axle_linear(fmu_dir):
+def axle_linear():
     system = vehicle_system(_axle_vehicle(), evaluation=False, stop_time=1.0)
-    return linearize(resolve(build(system, fmu_dir)))
+    return linearize(resolve(build(system)))
 
 
 def test_solid_axles_under_a_body_have_the_modes_of_the_hand_written_matrices(axle_linear):
@@ -427,7 +427,7 @@ def test_transverse_leaf_roll_coupling_is_mount_spacing_over_span(span, spacing)
         leaf_spring.transverse_coupling(span, span)
 
 
-def test_van_front_transverse_leaf_rolls_as_the_beam_with_the_hand_rates(paths, fmu_dir):
+def test_van_front_transverse_leaf_rolls_as_the_beam_with_the_hand_rates(paths):
     """The shipped leaf van's front (systems/van_vehicle.toml: FL, FR LeafSpring corners and front_arb, the
     leaf's roll coupling) against the hand calculation and the beam: leaf 136.6616 N/mm at its end, motion
     ratio 0.75, so 76.872 N/mm per wheel in bounce; span 2 (0.85 - 0.40 + 0.30) = 1.50 m, mounts 0.50 m
@@ -442,7 +442,7 @@ def test_van_front_transverse_leaf_rolls_as_the_beam_with_the_hand_rates(paths, 
              if c.start.split(".")[0] in front and c.end.split(".")[0] in front]
     inputs = [f"{c}.{v}" for c in ("FL", "FR") for v in ("mount.z", "mount.v", "tire.F")]
     models = {c: system.components[c].model for c in front}
-    arb_path = export(fmus.get("AntiRollBar"), fmu_dir).path
+    arb_path = fmu("AntiRollBar")
     corners = MESystem({**paths, "AntiRollBar": arb_path}, models, links, params, inputs)
     hub = [corners.state_names.index(f"{c}.hub.z") for c in ("FL", "FR")]
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 from libcosim_support import LibcosimRun, feedthrough, relative, require_libcosimpy
+from shared_fmus import fmu
 
-import fmus
-from cosim import export, simulate
+from cosim import simulate
 from cosim.simulation import algorithms
 from cosim.systems import load_system, resolve
 from cosim.systems.spec import ComponentSpec, ConnectionSpec
@@ -41,10 +41,10 @@ def _classify(resolved):
             for name, dep in feedthrough(path).items()}
 
 
-def test_quarter_car_ssp_in_libcosim_matches_every_step(fmu_dir, tmp_path):
+def test_quarter_car_ssp_in_libcosim_matches_every_step(tmp_path):
     system = copy.deepcopy(load_system(ROOT / "systems" / "quarter_car.toml"))
     for comp in system.components.values():
-        comp.fmu = str(export(fmus.get(comp.model), fmu_dir).path)
+        comp.fmu = str(fmu(comp.model))
     n = 400
     system.experiment.stop_time, system.experiment.step_size = n * H, H
     ssp = write_ssp(system, tmp_path / "quarter_car.ssp")
@@ -97,7 +97,7 @@ def test_full_vehicle_ssp_in_libcosim_agrees(tmp_path):
     assert "road.FL.z" in state_only and np.ptp(ours["road.FL.z"]) > 1e-4
 
 
-def test_mixed_system_with_a_hand_written_fmu_in_libcosim_agrees(fmu_dir, tmp_path):
+def test_mixed_system_with_a_hand_written_fmu_in_libcosim_agrees(tmp_path):
     """FMUs of two origins in one SSP: a hand-written FMI 2.0 clock (y = t, tests/fault_fmu.py)
     sets the speed of this project's variable-speed road through a linear transformation
     (speed = 10 m/s + 2 m/s2 t), which drives the quarter car."""
@@ -105,7 +105,7 @@ def test_mixed_system_with_a_hand_written_fmu_in_libcosim_agrees(fmu_dir, tmp_pa
 
     system = copy.deepcopy(load_system(ROOT / "systems" / "quarter_car.toml"))
     for comp in system.components.values():
-        comp.fmu = str(export(fmus.get("RoadVariableSpeed" if comp.model == "Road" else comp.model), fmu_dir).path)
+        comp.fmu = str(fmu("RoadVariableSpeed" if comp.model == "Road" else comp.model))
         if comp.model == "Road":
             comp.parameters = {k: v for k, v in comp.parameters.items() if k != "speed"}
     system.components["clock"] = ComponentSpec("clock", fmu=str(fault_fmu.build(tmp_path)))

@@ -18,11 +18,9 @@ from scipy.signal import csd, welch
 from scipy.special import k1
 
 from fmi_helpers import Instance
+from shared_fmus import fmus_of
 
-from cosim import export
 from fmus.constants import CORNERS
-from road_fmu.road import model as road_model
-from road_fmu.road_variable_speed import model as variable_model
 
 ROOT = Path(__file__).resolve().parents[1]
 ISO_GD = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6}
@@ -37,9 +35,9 @@ def _reference_module():
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("road_fmus")
-    return {"Road": export(road_model, out).path, "RoadVariableSpeed": export(variable_model, out).path}
+def fmus():
+    """name -> FMU of both roads, from the shared export cache (shared_fmus.py)."""
+    return fmus_of(("Road", "RoadVariableSpeed"))
 
 
 # ------------------------------------------------------------------ runners
