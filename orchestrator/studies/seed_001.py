@@ -185,7 +185,11 @@ def main(out: Path, duration=None, step_size=None, workers=None) -> str:
     from ..sweep_store import point_frame
 
     frames = {v: point_frame(out / "variants", pid) for v, pid in zip(table["variant"], table["point"])}
-    base = metadata.describe(system)
+    from cosim.systems import build, resolve
+
+    # with the units of the FMUs the sweep ran (their model descriptions, from the export cache): without
+    # them report.units_for looks every column up in its model's declaration, importing EvaluationVehicle's
+    base = metadata.describe(system, resolve(build(system)))
     metas = {v: report.with_overrides(base, over) for v, over in variants().items()}
     t0 = report.settling_time(metas["baseline"], frames["baseline"])
     static = metas["baseline"]["parameters"]
