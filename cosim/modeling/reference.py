@@ -89,12 +89,20 @@ class Monolithic:
             for var in model.of_kind("calculated"):
                 key = f"{comp}.{var.name}"
                 values[self._sym[key]] = float(self._expr[key].xreplace(values))
-        self._subs = {k: v.xreplace(subs).xreplace(values) for k, v in self._expr.items()}
+        # an output's equation in the states is built when it is asked for: substituting every output and
+        # local of a full vehicle takes longer than its integration
+        self._inputs, self._values, self._outputs = subs, values, {}
         x = [self._sym[k] for k in self._states]
         rhs = [self._derivative(k).xreplace(subs).xreplace(values) for k in self._states]
         self._x = x
         self._f = sp.lambdify((t, x), rhs, modules="numpy")
         self._start = np.array([self._state_start(k) for k in self._states])
+
+    def _output(self, name):
+        """The equation of output or local ``name`` in the states and time."""
+        if name not in self._outputs:
+            self._outputs[name] = self._expr[name].xreplace(self._inputs).xreplace(self._values)
+        return self._outputs[name]
 
     def _derivative(self, key):
         comp, name = key.split(".", 1)
@@ -117,9 +125,9 @@ class Monolithic:
         for name in outputs:
             if name in self._states:
                 continue
-            if name not in self._subs:
+            if name not in self._expr:
                 raise CosimError(f"reference: '{name}' is not an output, local or state of the system")
-            functions[name] = sp.lambdify((t, self._x), self._subs[name], modules="numpy")
+            functions[name] = sp.lambdify((t, self._x), self._output(name), modules="numpy")
         return integrate(lambda tt, xx: self._f(tt, xx), x0, self._states, t_end, t_eval=t_eval, outputs=outputs,
                          functions=functions, rtol=rtol, atol=atol, method=method)
 
