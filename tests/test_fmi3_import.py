@@ -10,7 +10,7 @@ import pytest
 from fmpy import read_model_description
 from shared_fmus import fmu
 
-from cosim import export, simulate
+from cosim import simulate
 from cosim.errors import FMUError
 from cosim.simulation import instance_fmi3
 from cosim.simulation.instance import open_instance
@@ -170,9 +170,8 @@ def test_a_value_an_fmi3_fmu_refuses_names_fmi3SetFloat64_in_both_loops(tmp_path
     import terminating_fmus as drop
 
     from cosim.systems import System
-    from road_fmu.road_variable_speed import model as variable_speed_road
 
-    road = export(variable_speed_road, tmp_path, fmi_version=3).path
+    road = fmu("RoadVariableSpeed", 3)
     mass = drop.build2(tmp_path / "drop")
     system = System.of({"drop": (str(mass), {"z0": 100.0}), "road": (str(road), {"random.harmonics": 10})},
                        [("drop.v", "road.speed")], stop_time=0.3, step_size=1e-3, algorithm=algorithm)
