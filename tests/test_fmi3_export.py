@@ -429,3 +429,23 @@ def test_fmi3_export_is_cached_and_has_its_own_token(twins):
     assert again.guid == token != read_model_description(str(p2)).guid
     with pytest.raises(Exception, match=r"FMI version 4 is not one of 2, 3"):
         export(fmus.get("Tire"), fmi_version=4)
+
+
+def test_an_export_into_a_folder_is_copied_from_the_shared_cache(twins, tmp_path, monkeypatch):
+    """A registered model exported into a folder (by its declaration or by the record of its sources) when
+    the shared cache holds its FMU of the same key: those bytes, copied, nothing compiled."""
+    from cosim.modeling import exporter, registry
+    from cosim.modeling.fmu_cache import fmu_path
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled although the shared cache holds this FMU")
+
+    monkeypatch.setattr(exporter, "compile_library", no_compiler)
+    for version, shared in zip((2, 3), twins["Tire"]):
+        declared = export(fmus.get("Tire"), tmp_path / "declared", fmi_version=version)
+        by_sources = registry.export_model("Tire", out_dir=tmp_path / "by_sources", fmi_version=version)
+        for result, folder in ((declared, "declared"), (by_sources, "by_sources")):
+            assert result.rebuilt is False and result.path == fmu_path("Tire", tmp_path / folder, version)
+            assert result.path.read_bytes() == shared.read_bytes()
+        again = registry.export_model("Tire", out_dir=tmp_path / "by_sources", fmi_version=version)
+        assert again.path == by_sources.path and again.guid == by_sources.guid  # the folder's own copy now

@@ -4,7 +4,7 @@ This module only runs the steps; each is its own module: what an FMU is built fr
 (fmu_build.py), the compiler (compiler.py), the archive and its build record (fmu_archive.py),
 the documentation page (fmu_docs.py), where FMUs are kept and the records that find one by its
 sources (fmu_cache.py, source_key.py).  An export whose key is already in the cache is not built
-again."""
+again; an export into a folder copies it from the shared cache."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def export(model: Model, out_dir: str | os.PathLike | None = None, *, force: boo
            fmi_version: int = 2, sanitize: bool | None = None) -> ExportResult:
     """Export ``model`` as an FMI ``fmi_version`` (2 or 3) FMU with Co-Simulation and Model
     Exchange: into the shared cache by its key, or into the folder ``out_dir`` by its name
-    (fmu_cache.py); skip the build if that FMU is there.
+    (fmu_cache.py); skip the build if that FMU is there (into a folder: or in the shared cache, copied).
 
     ``sanitize`` (default: ``COSIM_SANITIZE``) compiles with AddressSanitizer and
     UndefinedBehaviorSanitizer; such an FMU loads only into a process that preloads libasan."""
@@ -51,7 +51,8 @@ def _export(model: Model, out_dir, force: bool, fmi_version: int, tools) -> tupl
     decl = declare(model, fmi_version, tools)
     key = fmu_key(tools.digest, decl.digest)
     guid = guid_of(key)
-    if not force and (found := fmu_cache.find(model.name, key, out_dir, fmi_version)) is not None:
+    if not force and ((found := fmu_cache.find(model.name, key, out_dir, fmi_version)) is not None or
+                      (found := fmu_cache.from_shared(model.name, key, out_dir, fmi_version)) is not None):
         return ExportResult(found, guid, rebuilt=False), decl.digest
     files = {**tools.files, **decl.files, "model.c": decl.files["model.c"].replace("@GUID@", guid)}
     lay = decl.layout
@@ -107,6 +108,13 @@ def export_cached(source: str, load: Callable[[], Model], out_dir: str | os.Path
         name, declaration = known
         key = fmu_key(tools.digest, declaration)
         if (found := fmu_cache.find(name, key, out_dir, fmi_version)) is not None:
+            return ExportResult(found, guid_of(key), rebuilt=False)
+    if not force and out_dir is not None and \
+            (shared := fmu_cache.recorded_declaration(source, None, fmi_version, tools.sanitized)) is not None:
+        name, declaration = shared  # a folder's export of sources the shared cache has declared: copied from it
+        key = fmu_key(tools.digest, declaration)
+        if (found := fmu_cache.from_shared(name, key, out_dir, fmi_version)) is not None:
+            fmu_cache.record_declaration(source, out_dir, fmi_version, tools.sanitized, name, declaration)
             return ExportResult(found, guid_of(key), rebuilt=False)
     model = load()
     result, declaration = _export(model, out_dir, force, fmi_version, tools)

@@ -5,7 +5,8 @@ The shared cache (``~/.cache/cosim/fmus``, or ``COSIM_FMU_DIR``) files every FMU
 compilers differ build different keys and so different files, and never overwrite the FMU the
 other is running.  A folder the caller names keeps FMUs by model name (``<dir>/<name>.fmu``,
 FMI 3.0 in ``<dir>/fmi3/``), as a user exporting into a folder expects; such an FMU is reused
-only when the key it records is the one asked for.
+only when the key it records is the one asked for, and one the shared cache holds under that key
+is copied into the folder instead of being built again (the key covers all it is built from).
 
 A *source record* (``<cache>/.by-source/<source key>.json``, source_key.py) holds the
 declaration digest of a model whose declaring sources have that key: with it the FMU's key is
@@ -51,6 +52,22 @@ def find(model_name: str, key: str, out_dir: str | os.PathLike | None, fmi_versi
     if out_dir is None:
         places.append(fmu_path(model_name, default_fmu_dir(), fmi_version))
     return next((p for p in places if recorded_key(p) == key), None)
+
+
+def from_shared(model_name: str, key: str, out_dir: str | os.PathLike | None, fmi_version: int) -> Path | None:
+    """The FMU of key ``key`` in the folder ``out_dir``, copied there from the shared cache when the
+    cache holds it (the bytes an export would build: the key covers everything an FMU is built from);
+    None when there is no folder or the cache has no such FMU."""
+    if out_dir is None or (found := find(model_name, key, None, fmi_version)) is None:
+        return None
+    import shutil
+
+    dest = target(model_name, key, out_dir, fmi_version)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    partial = dest.parent / f".{dest.name}.{os.getpid()}.part"
+    shutil.copyfile(found, partial)
+    os.replace(partial, dest)  # atomic, as a built FMU
+    return dest
 
 
 def _record_path(source: str, out_dir, fmi_version: int, sanitized: bool) -> Path:
