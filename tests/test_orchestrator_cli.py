@@ -21,6 +21,29 @@ def cosim(*args, cwd=None):
                           text=True, cwd=cwd or ROOT, env=env, timeout=600)
 
 
+def cosim_here(*args, cwd=None):
+    """`cosim ARGS` in this process (cli.main, what the executable calls), as ``cosim`` returns it:
+    for what a command says and does, without a process's start-up (0.3-0.5 s each; the
+    executable's own exit is test_the_cosim_command_exits_with_mains_code_after_its_output_and_exit_handlers's)."""
+    import contextlib
+    import io
+
+    from orchestrator import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        os.chdir(cwd or ROOT)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = cli.main([str(a) for a in args])
+            except SystemExit as exc:  # argparse: --help, a usage error
+                code = exc.code
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
@@ -123,7 +146,7 @@ def test_report_of_a_run_makes_pngs_and_one_html_page(run_dir):
 
 
 def test_run_extrapolation_goes_into_the_written_system(tmp_path):
-    res = cosim("run", SYSTEM, "--stop-time", "0.1", "--extrapolation", "past-outputs", "-o", tmp_path / "r.csv")
+    res = cosim_here("run", SYSTEM, "--stop-time", "0.1", "--extrapolation", "past-outputs", "-o", tmp_path / "r.csv")
     assert res.returncode == 0, res.stderr
     assert 'extrapolation = "past-outputs"' in (tmp_path / "r.system.toml").read_text()
     assert json.loads((tmp_path / "r.meta.json").read_text())["experiment"]["extrapolation"] == "past-outputs"
@@ -146,7 +169,9 @@ def test_run_extrapolation_goes_into_the_written_system(tmp_path):
     (["study", "lev", "--step", "0.0007", "--duration", "1", "-o", "{tmp}/lev"], "not a whole number"),
 ])
 def test_user_errors_exit_2_with_a_one_line_reason(args, message, tmp_path):
-    res = cosim(*[str(a).replace("{tmp}", str(tmp_path)) for a in args])
+    """In this process: the reason is main()'s (each command is run as a user types it elsewhere in
+    this file and in test_orchestrator_sweep, test_optimize, test_studies_*)."""
+    res = cosim_here(*[str(a).replace("{tmp}", str(tmp_path)) for a in args])
     assert res.returncode == 2
     assert message in res.stderr, res.stderr
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
@@ -154,14 +179,18 @@ def test_user_errors_exit_2_with_a_one_line_reason(args, message, tmp_path):
 
 @pytest.mark.parametrize("command", ["run", "sweep", "report", "study"])
 def test_help_has_an_example(command):
-    res = cosim(command, "--help")
+    res = cosim_here(command, "--help")
     assert res.returncode == 0 and "example: cosim " + command in res.stdout
 
 
 def test_run_check_rest_names_the_corner_that_does_not_start_at_rest(tmp_path):
-    ok = cosim("run", SYSTEM, "--check-rest", "--stop-time", "0.1", "-o", tmp_path / "ok.parquet")
+    """The verdict is printed and the run goes on; a corner that moves at t0 (tire.F_static 4000 N, the
+    corner weighs 4315 N) is named with its derivative and nothing is written (the check is at t0:
+    0.01 s runs show it)."""
+    ok = cosim("run", SYSTEM, "--check-rest", "--stop-time", "0.01", "-o", tmp_path / "ok.parquet")
     assert ok.returncode == 0, ok.stderr
-    bad = cosim("run", SYSTEM, "--check-rest", "-p", "tire.F_static=4000", "--stop-time", "0.1",
+    assert "at rest on flat roads" in ok.stdout and (tmp_path / "ok.parquet").is_file()
+    bad = cosim("run", SYSTEM, "--check-rest", "-p", "tire.F_static=4000", "--stop-time", "0.01",
                 "-o", tmp_path / "bad.parquet")
     assert bad.returncode == 2
     assert "does not start at rest on a flat road (car: der(hub.v) = -7.87" in bad.stderr
@@ -172,7 +201,7 @@ def test_run_check_rest_names_the_corner_that_does_not_start_at_rest(tmp_path):
 def test_export_help_lists_the_registered_models():
     from cosim.modeling import registry
 
-    res = cosim("export", "--help")
+    res = cosim_here("export", "--help")
     assert res.returncode == 0
     text = " ".join(res.stdout.split())  # argparse wraps the list
     assert all(name in text for name in registry.names()) and "Tire" in text
