@@ -239,8 +239,6 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
     results of another system or problem raises ResumeError (orchestrator.fingerprint) before
     anything in it changes; ``restart=True`` removes its results (once the client is up) and
     evaluates every point again."""
-    from . import optimize_report
-
     system, source = prepare(system)
     study_check.check_optimization(system, problem)
     out = Path(out)
@@ -278,5 +276,7 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
             "meta": {**metadata.describe(system),  # parameters, models, experiment, date: the report's header
                      "units": evaluator.evaluator.units([problem.fixed, problem.reference or {}])}}
     (out / "optimization.json").write_text(json.dumps(info, indent=1, default=str))
+    from . import optimize_report  # matplotlib and scipy.signal: 2.6 s, not for a refused problem or folder
+
     optimize_report.write(out, problem, outcome)
     return outcome

@@ -61,18 +61,23 @@ def apply(system, overrides: dict):
         if var == "model":
             if spec.model != value:
                 spec.model, spec.fmu = str(value), None
-                spec.parameters = {k: v for k, v in spec.parameters.items() if _known(str(value), k)}
+                names = _variables(str(value), system.base_dir)
+                spec.parameters = {k: v for k, v in spec.parameters.items()
+                                   if names is None or k in names or any(n.startswith(k + "[") for n in names)}
         else:
             spec.parameters[var] = value
     return system
 
 
-def _known(model: str, name: str) -> bool:
-    """Keep a swapped component's parameters that the new model also has (m_b, m_w, ...)."""
-    import fmus
+def _variables(model: str, base_dir) -> set[str] | None:
+    """The variables of a model swapped in, so its component keeps the parameters the new model also
+    has (m_b, m_w, ...): from its FMU's model description (exported once, then found by its source
+    record; declaring the model for its names took SplitCarrier 1.1 s per swap). None: an unknown
+    model, which the system check reports with its name."""
+    from cosim.modeling import registry
+    from cosim.systems.descriptions import read
 
     try:
-        declaration = fmus.get(model)
-    except Exception:  # an unknown model is reported by the system check, with its name
-        return True
-    return any(v.name == name for v in declaration.variables)
+        return {v.name for v in read(registry.export_model(model, base_dir).path).modelVariables}
+    except Exception:
+        return None
