@@ -11,7 +11,7 @@ import tomllib
 
 import pandas as pd
 import pytest
-from test_orchestrator_cli import ROOT, cosim
+from test_orchestrator_cli import ROOT, cosim, cosim_here
 
 from orchestrator import optimize, optimize_file, sweep_store
 from orchestrator.cluster import local_cluster
@@ -142,11 +142,11 @@ def test_an_objective_that_is_not_a_criterion_is_named_before_anything_runs(clie
 ])
 def test_bad_optimization_files_are_named(tmp_path, text, message):
     (tmp_path / "o.toml").write_text(text)
-    res = cosim("optimize", SYSTEM, tmp_path / "o.toml", "-o", tmp_path / "out")
+    res = cosim_here("optimize", SYSTEM, tmp_path / "o.toml", "-o", tmp_path / "out")  # `cosim optimize` as typed: the rerun test
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert str(tmp_path / "o.toml") in res.stderr
 
 
 def test_a_missing_system_file_is_named(tmp_path):
-    res = cosim("optimize", tmp_path / "nope.toml", ROOT / "systems" / "lev_split_carrier_optimize.toml")
+    res = cosim_here("optimize", tmp_path / "nope.toml", ROOT / "systems" / "lev_split_carrier_optimize.toml")
     assert res.returncode == 2 and "nope.toml: no such system file" in res.stderr, res.stderr

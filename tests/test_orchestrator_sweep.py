@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.dataset as ds
 import pytest
-from test_orchestrator_cli import ROOT, cosim
+from test_orchestrator_cli import ROOT, cosim_here
 
 from orchestrator import progress, run, sweep, sweep_file, sweep_store
 from orchestrator.cluster import local_cluster
@@ -80,27 +80,35 @@ def test_the_results_are_one_parquet_dataset_of_parts_not_files_per_point(swept)
         assert table.loc[pid, "body.body.a.rms"] == pytest.approx(np.sqrt(np.mean(rows["body.body.a"] ** 2)), rel=1e-12)
 
 
+@pytest.fixture(scope="module")
+def one_worker():
+    """A client of one local worker, for the tests whose points must run one after another on one
+    worker (one cluster for both: each started its own)."""
+    from dask.distributed import Client
+
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        yield client
+
+
 RESUME = {"sweep": {"mode": "list", "stop_time": 0.2, "record": ["body.body.a"]},
           "parameters": {"car.d_bw": [700.0 + 100.0 * k for k in range(6)]}}
 
 
-def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path):
+def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path, one_worker):
     """A client that died after writing two parts of two points: the rerun computes the last two only."""
-    from dask.distributed import Client
-
     plan = sweep_file.expand(RESUME)
     system = ROOT / "systems" / "lev_quarter.toml"
-    with local_cluster(1) as cluster, Client(cluster) as client:
-        whole = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2,
-                                flush_points=2, flush_seconds=math.inf)
-        written = sweep_store.parts(tmp_path / "a", "points")
-        assert [len(pd.read_parquet(p)) for p in written] == [2, 2, 2]  # parts of many points, not one per point
-        for kind in ("points", "signals"):  # the last batch never reached the disk
-            sweep_store.parts(tmp_path / "a", kind)[-1].unlink()
-        kept = {p.name: p.stat().st_mtime_ns for p in sweep_store.parts(tmp_path / "a", "points")}
-        lost = set(whole["point"]) - set(sweep_store.finished(tmp_path / "a"))
-        assert len(lost) == 2
-        again = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2)
+    client = one_worker
+    whole = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2,
+                            flush_points=2, flush_seconds=math.inf)
+    written = sweep_store.parts(tmp_path / "a", "points")
+    assert [len(pd.read_parquet(p)) for p in written] == [2, 2, 2]  # parts of many points, not one per point
+    for kind in ("points", "signals"):  # the last batch never reached the disk
+        sweep_store.parts(tmp_path / "a", kind)[-1].unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in sweep_store.parts(tmp_path / "a", "points")}
+    lost = set(whole["point"]) - set(sweep_store.finished(tmp_path / "a"))
+    assert len(lost) == 2
+    again = sweep.run_sweep(system, plan, tmp_path / "a", client=client, progress=False, chunk=2)
     parts = sweep_store.parts(tmp_path / "a", "points")
     assert {p.name: p.stat().st_mtime_ns for p in parts[:-1]} == kept  # finished parts untouched
     assert set(pd.read_parquet(parts[-1])["point"]) == lost  # the new part: exactly the lost points
@@ -109,11 +117,11 @@ def test_a_resumed_sweep_computes_only_the_points_not_written(tmp_path):
                                   whole.drop(columns=["elapsed_s", "simulate_s", "worker"]))
 
 
-def test_reset_fmus_give_the_results_of_fresh_ones(tmp_path):
+def test_reset_fmus_give_the_results_of_fresh_ones(tmp_path, one_worker):
     """Points on one worker in a row (FMUs reset between them) equal `cosim run` of each point."""
     plan = sweep_file.expand(RESUME)
     system = ROOT / "systems" / "lev_quarter.toml"
-    table = sweep.run_sweep(system, plan, tmp_path / "s", workers=1, progress=False)
+    table = sweep.run_sweep(system, plan, tmp_path / "s", client=one_worker, progress=False)
     signals = sweep_store.read_signals(tmp_path / "s")
     assert (table["status"] == "ok").all(), table[["point", "status", "error"]].to_string()
     for point in (plan.points[0], plan.points[-1]):
@@ -156,7 +164,7 @@ def test_a_runs_progress_starts_when_its_stepping_starts(monkeypatch):
 
 def test_report_of_a_sweep(swept):
     folder, _ = swept
-    res = cosim("report", folder / "out")
+    res = cosim_here("report", folder / "out")  # in this process: `cosim report` runs as typed in test_orchestrator_cli
     assert res.returncode == 0, res.stderr
     files = {p.name for p in (folder / "out" / "report").iterdir()}
     assert {"index.html", "criteria_vs_car_d_bw.png", "bars_corner.png", "time_series.png", "psd.png"} <= files
@@ -175,7 +183,7 @@ def test_report_of_a_sweep(swept):
 ])
 def test_bad_sweep_files_are_named(tmp_path, text, message):
     (tmp_path / "s.toml").write_text(text)
-    res = cosim("sweep", ROOT / "systems" / "lev_quarter.toml", tmp_path / "s.toml", "-o", tmp_path / "out")
+    res = cosim_here("sweep", ROOT / "systems" / "lev_quarter.toml", tmp_path / "s.toml", "-o", tmp_path / "out")
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
