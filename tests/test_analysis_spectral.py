@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import trapezoid
-from test_orchestrator_cli import cosim
+from test_orchestrator_cli import cosim, cosim_here
 
 from cosim.analysis import linearize
 from cosim.analysis.road_spectrum import RoadSpectrum, class_gd_n0
@@ -113,12 +113,13 @@ def test_modes_json_and_spectral_json_and_bode_csv(tmp_path):
     assert {"body.body.a", "tire.tire.F", "car.travel", "body.body.a (W_k)"} == set(rms)
     # on class B no element is reached (stops 80 mm away, tire far from lift-off): the tangent system; class D
     # is four times the G_d(n0) of class B... twice: sixteen, so four times the RMS of the tangent system
-    res_d = json.loads(cosim("spectral", "systems/lev_quarter.toml", "--road-class", "D", "--json",
-                             "--linearization", "tangent").stdout)["rms"]
+    # the other road and linearization in this process (`cosim spectral` ran as typed just above)
+    res_d = json.loads(cosim_here("spectral", "systems/lev_quarter.toml", "--road-class", "D", "--json",
+                                  "--linearization", "tangent").stdout)["rms"]
     assert res_d["tire.tire.F"] == pytest.approx(4 * rms["tire.tire.F"], rel=1e-9)
     # statistically the tire lifts off now and then on class D (dynamic load RMS about 0.4 of the static), so
     # its force grows less than the road
-    res_d = json.loads(cosim("spectral", "systems/lev_quarter.toml", "--road-class", "D", "--json").stdout)
+    res_d = json.loads(cosim_here("spectral", "systems/lev_quarter.toml", "--road-class", "D", "--json").stdout)
     lift_off = next(e for e in res_d["linearization"]["elements"] if e["element"] == "tire.lift_off")
     assert 0.95 < lift_off["coefficient"] < 0.999 and res_d["rms"]["tire.tire.F"] < 0.995 * 4 * rms["tire.tire.F"]
     csv = tmp_path / "bode.csv"
@@ -145,6 +146,6 @@ def test_modes_json_and_spectral_json_and_bode_csv(tmp_path):
      "--vary"),
 ])
 def test_user_errors_exit_2_with_one_line(args, message):
-    res = cosim(*args)
+    res = cosim_here(*args)  # in this process: each command runs as typed in the test above
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and message in res.stderr

@@ -31,7 +31,7 @@ from fmus import damper
 from fmus.vehicles.layout import quarter_car
 from orchestrator.systems import vehicle_system
 
-from test_analysis_spectral import cosim
+from test_analysis_spectral import cosim, cosim_here
 
 ROAD = {"profile": "iso8608", "iso.class": 3, "speed": 20.0, "random.seed": 2}
 OUTPUTS = ["body.body.a", "tire.tire.F", "car.travel"]
@@ -81,10 +81,18 @@ def test_bouc_wen_gains_are_wen_s_expected_derivatives(rho):
     e = element("bouc_wen", A=A, beta=beta, gamma=gamma)
     cov = np.array([[sv**2, rho * sv * sz], [rho * sv * sz, sz**2]])
     c_e, k_e = e.gains(cov)
-    pdf = stats.multivariate_normal([0, 0], cov).pdf
+    # the density written out for the quadrature's many scalar calls (with scipy's frozen pdf the case
+    # rho = 0.9 took 2.0 s, now 0.15 s), checked against scipy's
+    inv, norm = np.linalg.inv(cov), 1.0 / (2 * math.pi * math.sqrt(np.linalg.det(cov)))
+
+    def pdf(v, z):
+        return norm * math.exp(-0.5 * (inv[0, 0] * v * v + 2 * inv[0, 1] * v * z + inv[1, 1] * z * z))
+
+    for v, z in ((0.0, 0.0), (sv, -sz), (-2 * sv, 0.5 * sz)):
+        assert pdf(v, z) == pytest.approx(stats.multivariate_normal([0, 0], cov).pdf([v, z]), rel=1e-12)
 
     def expect(fn):
-        return sum(integrate.dblquad(lambda z, v: fn(v, z) * pdf([v, z]), *v_range, *z_range, epsabs=1e-12)[0]
+        return sum(integrate.dblquad(lambda z, v: fn(v, z) * pdf(v, z), *v_range, *z_range, epsabs=1e-12)[0]
                    for v_range in ((-8 * sv, 0), (0, 8 * sv)) for z_range in ((-8 * sz, 0), (0, 8 * sz)))
 
     assert c_e == pytest.approx(expect(lambda v, z: A - beta * np.sign(v) * z - gamma * abs(z)), rel=1e-5, abs=1e-9)
@@ -237,13 +245,14 @@ def test_spectral_and_modes_report_each_element(tmp_path):
     d = next(e for e in out["linearization"]["elements"] if e["element"] == "car.damper")
     assert d["argument_unit"] == "m/s" and d["unit"] == "N.s/m" and d["tangent_at_mean"] is None
     assert 400 < d["coefficient"] < 3000 and d["argument_rms"] > 0.1
-    tangent = json.loads(cosim("spectral", "systems/lev_quarter.toml", "--json", "--linearization", "tangent",
-                               *args).stdout)
+    # the rest in this process (cli.main): `cosim spectral` ran as typed just above, `cosim modes` in test_analysis_spectral
+    tangent = json.loads(cosim_here("spectral", "systems/lev_quarter.toml", "--json", "--linearization", "tangent",
+                                    *args).stdout)
     assert tangent["linearization"] == {"method": "tangent"}
-    res = cosim("modes", "systems/lev_quarter.toml", *args, "--road-class", "B")
+    res = cosim_here("modes", "systems/lev_quarter.toml", *args, "--road-class", "B")
     assert res.returncode == 0, res.stderr
     assert "car.damper" in res.stdout and "kink" in res.stdout and "statistical linearization" in res.stdout
-    found = json.loads(cosim("modes", "systems/lev_quarter.toml", "--json", *args).stdout)["modes"]
+    found = json.loads(cosim_here("modes", "systems/lev_quarter.toml", "--json", *args).stdout)["modes"]
     # the body mode is damped by the equivalent damper, not by the zero slope at the kink
     assert found[0]["dominant"] == ["body heave"] and found[0]["damping_ratio"] > 0.1
 
