@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from test_orchestrator_cli import SYSTEM, cosim
+from test_orchestrator_cli import SYSTEM, cosim_here
 
 from orchestrator import figures
 from orchestrator.studies.quarter_car import default_parameters, two_mass_response
@@ -20,10 +20,12 @@ from orchestrator.studies.quarter_car import default_parameters, two_mass_respon
 
 @pytest.fixture(scope="module")
 def swept_sine_report(tmp_path_factory):
+    """`cosim run` and `cosim report` in this process (they run as typed in test_orchestrator_cli): the
+    whole 5 s sweep, which the response's band and its comparison with theory need."""
     out = tmp_path_factory.mktemp("report")
-    res = cosim("run", SYSTEM, "-o", out / "qc.parquet")
+    res = cosim_here("run", SYSTEM, "-o", out / "qc.parquet")
     assert res.returncode == 0, res.stderr
-    res = cosim("report", out / "qc.parquet", "-o", out / "rep")
+    res = cosim_here("report", out / "qc.parquet", "-o", out / "rep")
     assert res.returncode == 0, res.stderr
     return out / "rep"
 
