@@ -137,10 +137,12 @@ def description(lay: Layout, fmi_version: int, guid: str, source_names: list[str
 def declare(model: Model, fmi_version: int, tools: Toolchain) -> Declaration:
     """Generate the sources of ``model``'s FMU (sympy runs here)."""
     from .codegen import model_source, vr_header
-    from .layout import build
+    from .layout import built
 
-    lay = build(model)
-    files = {"model.c": model_source(lay), "model_vr.h": vr_header(lay)}
+    lay = built(model)
+    if not lay.generated:  # the same C for either FMI version
+        lay.generated.update({"model.c": model_source(lay), "model_vr.h": vr_header(lay)})
+    files = dict(lay.generated)
     for src in model.c_sources:
         if not src.is_file():
             raise ExportError(f"{model.name}: extension source '{src}' does not exist")

@@ -60,6 +60,7 @@ class Layout:
     solver_max_step: Slot | None = None
     jacobian_norm_nominal: float = 0.0
     spectral_radius_nominal: float = 0.0
+    generated: dict = field(default_factory=dict, repr=False, compare=False)  # C text by file name, once
 
     def of_type(self, type_):
         return [s for s in self.slots if s.type == type_]
@@ -82,6 +83,35 @@ class Layout:
         symbols = self.by_symbol()
         used = {symbols[s] for s in expr.free_symbols if s in symbols}
         return sorted((s for s in used if s.kind in knowns), key=lambda s: s.index)
+
+
+_BUILT: dict[int, tuple] = {}  # id(model) -> (model, what its layout was built from, layout)
+KEPT = 32  # layouts kept, the oldest dropped beyond that
+
+
+def _declared(model: Model) -> tuple:
+    """Everything of ``model`` its layout is built from, to compare with a later look at it."""
+    variables = tuple((v.name, v.kind, v.type, v.start, v.unit, v.min, v.max, v.description, v.nominal, v.symbol,
+                       v.expr, v.is_output) for v in model.variables)
+    return (model.name, variables, tuple(model.c_functions.items()), tuple(model.c_sources),
+            repr(model.at_rest), repr(model.nonsmooth))
+
+
+def built(model: Model) -> Layout:
+    """``build(model)``, kept while the model's declaration does not change: the FMI 2.0 and 3.0
+    exports of a model, and its export into another folder, share the sympy work (seconds for a
+    corner with friction and stops).  A model changed since (a variable, start value, equation)
+    is built anew."""
+    declared = _declared(model)
+    kept = _BUILT.get(id(model))
+    if kept is not None and kept[0] is model and kept[1] == declared:
+        return kept[2]
+    lay = build(model)
+    _BUILT.pop(id(model), None)
+    _BUILT[id(model)] = (model, declared, lay)
+    while len(_BUILT) > KEPT:
+        _BUILT.pop(next(iter(_BUILT)))
+    return lay
 
 
 def build(model: Model) -> Layout:
