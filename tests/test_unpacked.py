@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cosim.simulation import unpacked
 
@@ -47,20 +48,31 @@ def _shared(tmp_path) -> dict[str, tuple]:
             for p in (tmp_path / "cache" / "unpacked").iterdir() if not p.name.startswith(".")}
 
 
-def test_runs_in_two_processes_unpack_each_archive_once_and_leave_nothing_behind(tmp_path, fmu_dir):
-    last, temporary, instances, archives = _run(tmp_path, fmu_dir)
+@pytest.fixture(scope="module")
+def first_process(tmp_path_factory, fmu_dir):
+    """A folder whose cache one process filled, and what that process printed. The damage test
+    starts from a copy of it instead of running that process again (1.5-2 s a run)."""
+    folder = tmp_path_factory.mktemp("first_process")
+    return folder, _run(folder, fmu_dir)
+
+
+def test_runs_in_two_processes_unpack_each_archive_once_and_leave_nothing_behind(first_process, fmu_dir):
+    folder, (last, temporary, instances, archives) = first_process
     # three runs of every instance, yet one folder per distinct archive, none temporary
     assert instances >= archives >= 2 and temporary == 0
-    first = _shared(tmp_path)
+    first = _shared(folder)
     assert len(first) == archives
-    again = _run(tmp_path, fmu_dir)
+    again = _run(folder, fmu_dir)
     assert again[0] == last  # the same result, bit for bit
-    assert _shared(tmp_path) == first  # the second process unpacked nothing
+    assert _shared(folder) == first  # the second process unpacked nothing
 
 
-def test_a_damaged_folder_is_unpacked_again_and_a_deleted_cache_is_made_again(tmp_path, fmu_dir):
-    last = _run(tmp_path, fmu_dir)[0]
+def test_a_damaged_folder_is_unpacked_again_and_a_deleted_cache_is_made_again(first_process, tmp_path, fmu_dir):
+    folder, (last, *_) = first_process
+    # a copy keeps sizes and modification times (copy2): the folders are intact as that process left them
+    shutil.copytree(folder / "cache", tmp_path / "cache", symlinks=True)
     folders = sorted(p for p in (tmp_path / "cache" / "unpacked").iterdir() if not p.name.startswith("."))
+    assert len(folders) >= 2 and all(unpacked.intact(f) for f in folders)
     binary = next(folders[0].glob("binaries/*/*"))
     binary.write_bytes(binary.read_bytes()[:100])  # cut short, as a full disk or a user may leave it
     (next(folders[1].glob("binaries/*/*"))).unlink()  # deleted
