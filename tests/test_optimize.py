@@ -11,6 +11,7 @@ import tomllib
 
 import pandas as pd
 import pytest
+from browser_support import browser, check_page  # noqa: F401  (browser: a fixture of this module)
 from test_orchestrator_cli import ROOT, cosim, cosim_here
 
 from orchestrator import optimize, optimize_file, sweep_store
@@ -150,3 +151,9 @@ def test_bad_optimization_files_are_named(tmp_path, text, message):
 def test_a_missing_system_file_is_named(tmp_path):
     res = cosim_here("optimize", tmp_path / "nope.toml", ROOT / "systems" / "lev_split_carrier_optimize.toml")
     assert res.returncode == 2 and "nope.toml: no such system file" in res.stderr, res.stderr
+
+
+def test_the_optimization_page_loads_its_images_and_links_in_chromium(optimized, browser):  # noqa: F811
+    out, _, _ = optimized
+    problems = check_page(browser, "optimize", out / "index.html", out)
+    assert not problems, "\n".join(problems)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from browser_support import browser, check_page  # noqa: F401  (browser: a fixture of this module)
 
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEM = ROOT / "systems" / "quarter_car.toml"
@@ -136,9 +137,14 @@ def test_the_written_system_reruns_to_the_same_results(run_dir, tmp_path):
     assert again["body.body.a"].to_numpy() == pytest.approx(first["body.body.a"].to_numpy(), rel=1e-9, abs=1e-12)
 
 
-def test_report_of_a_run_makes_pngs_and_one_html_page(run_dir):
+@pytest.fixture(scope="module")
+def run_report(run_dir):
     out, _ = run_dir
-    res = cosim("report", out / "r.parquet", "-o", out / "rep")
+    return out, cosim("report", out / "r.parquet", "-o", out / "rep")
+
+
+def test_report_of_a_run_makes_pngs_and_one_html_page(run_report):
+    out, res = run_report
     assert res.returncode == 0, res.stderr
     assert {"signals.png", "response.png", "response.csv", "index.html"} <= {p.name for p in (out / "rep").iterdir()}
     page = (out / "rep" / "index.html").read_text()
@@ -205,3 +211,10 @@ def test_export_help_lists_the_registered_models():
     assert res.returncode == 0
     text = " ".join(res.stdout.split())  # argparse wraps the list
     assert all(name in text for name in registry.names()) and "Tire" in text
+
+
+def test_the_run_report_loads_its_images_and_links_in_chromium(run_report, browser):  # noqa: F811
+    out, res = run_report
+    assert res.returncode == 0, res.stderr
+    problems = check_page(browser, "run report", out / "rep" / "index.html", out)
+    assert not problems, "\n".join(problems)

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.dataset as ds
 import pytest
+from browser_support import browser, check_page  # noqa: F401  (browser: a fixture of this module)
 from test_orchestrator_cli import ROOT, cosim_here
 
 from orchestrator import progress, run, sweep, sweep_file, sweep_store
@@ -162,9 +163,14 @@ def test_a_runs_progress_starts_when_its_stepping_starts(monkeypatch):
     assert stream.getvalue().splitlines() == ["car to 5 s: 100/100 % (100 %), 33.3 %/s, 0:00:03 elapsed, 0:00:00 left"]
 
 
-def test_report_of_a_sweep(swept):
+@pytest.fixture(scope="module")
+def sweep_report(swept):
     folder, _ = swept
-    res = cosim_here("report", folder / "out")  # in this process: `cosim report` runs as typed in test_orchestrator_cli
+    return folder, cosim_here("report", folder / "out")  # in this process: `cosim report` runs as typed in test_orchestrator_cli
+
+
+def test_report_of_a_sweep(sweep_report):
+    folder, res = sweep_report
     assert res.returncode == 0, res.stderr
     files = {p.name for p in (folder / "out" / "report").iterdir()}
     assert {"index.html", "criteria_vs_car_d_bw.png", "bars_corner.png", "time_series.png", "psd.png"} <= files
@@ -194,3 +200,11 @@ def test_random_points_are_reproducible_from_the_seed():
     assert [p.overrides for p in a.points] == [p.overrides for p in b.points]
     assert all(500.0 <= p.overrides["car.d_bw"] <= 2000.0 for p in a.points)
     assert len({p.id for p in a.points}) == 5
+
+
+def test_the_sweep_report_loads_its_images_and_links_in_chromium(sweep_report, browser):  # noqa: F811
+    """The page of a sweep with failed points (tests/test_report_browser.py checks the check)."""
+    folder, res = sweep_report
+    assert res.returncode == 0, res.stderr
+    problems = check_page(browser, "sweep report", folder / "out" / "report" / "index.html", folder / "out")
+    assert not problems, "\n".join(problems)
