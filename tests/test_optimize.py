@@ -92,19 +92,20 @@ def test_a_rerun_resumes_without_simulating(optimized, client):
     assert again.x == res.x and again.fitness == res.fitness
 
 
-@pytest.mark.parametrize("change, said", [
-    ({"penalty": 20.0}, "the optimization differs (optimizer.penalty 10.0 then, 20.0 now)"),
-    ({"stop_time": 3.0}, "the optimization differs (options.stop_time 2.0 then, 3.0 now)"),
+@pytest.mark.parametrize("change, said, typed", [
+    ({"penalty": 20.0}, "the optimization differs (optimizer.penalty 10.0 then, 20.0 now)", True),
+    ({"stop_time": 3.0}, "the optimization differs (options.stop_time 2.0 then, 3.0 now)", False),
 ])
-def test_a_rerun_of_another_problem_is_refused_in_one_line_and_the_folder_untouched(optimized, change, said,
+def test_a_rerun_of_another_problem_is_refused_in_one_line_and_the_folder_untouched(optimized, change, said, typed,
                                                                                     tmp_path):
+    """typed: `cosim optimize` as a user types it (a process); else cli.main in this process."""
     out, _, _ = optimized
     before = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()}
     data = tomllib.loads((ROOT / "systems" / "lev_split_carrier_optimize.toml").read_text())
     data["optimize"].update({"stop_time": 2.0, "popsize": 4, "maxiter": 4, "grid": 3, **change})
     (tmp_path / "o.toml").write_text(toml_text(data))
     assert optimize_file.read(tmp_path / "o.toml").objective == problem().objective
-    res = cosim("optimize", SYSTEM, tmp_path / "o.toml", "-o", out)
+    res = (cosim if typed else cosim_here)("optimize", SYSTEM, tmp_path / "o.toml", "-o", out)
     lines = res.stderr.strip().splitlines()
     assert res.returncode == 2 and len(lines) == 1, res.stderr
     assert lines[0].startswith(f"cosim: {out}: holds results of another optimization: ") and said in lines[0], lines

@@ -196,8 +196,8 @@ def test_run_check_rest_names_the_corner_that_does_not_start_at_rest(tmp_path):
     ok = cosim("run", SYSTEM, "--check-rest", "--stop-time", "0.01", "-o", tmp_path / "ok.parquet")
     assert ok.returncode == 0, ok.stderr
     assert "at rest on flat roads" in ok.stdout and (tmp_path / "ok.parquet").is_file()
-    bad = cosim("run", SYSTEM, "--check-rest", "-p", "tire.F_static=4000", "--stop-time", "0.01",
-                "-o", tmp_path / "bad.parquet")
+    bad = cosim_here("run", SYSTEM, "--check-rest", "-p", "tire.F_static=4000", "--stop-time", "0.01",
+                     "-o", tmp_path / "bad.parquet")  # in this process: the refusal is main()'s
     assert bad.returncode == 2
     assert "does not start at rest on a flat road (car: der(hub.v) = -7.87" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
