@@ -68,15 +68,19 @@ def sweeps(tmp_path_factory):
     folder = tmp_path_factory.mktemp("determinism")
     (folder / "sweep.toml").write_text(SWEEP)
     plan = sweep_file.read(folder / "sweep.toml")
-    out = {}
-    for workers in (1, 2):
-        cluster = local_cluster(workers)
-        try:
-            with Client(cluster) as client:
-                run_sweep(LEV, plan, folder / f"w{workers}", client=client, progress=False)
-        finally:
-            cluster.close()
-        out[workers] = folder / f"w{workers}"
+    out = {1: folder / "w1", 2: folder / "w2"}
+    # one cluster, scaled from one worker to two between the sweeps (a cluster started and
+    # stopped for each cost 2-3 s more); the second sweep's points run on the first sweep's
+    # worker as well as on a new one
+    cluster = local_cluster(1)
+    try:
+        with Client(cluster) as client:
+            run_sweep(LEV, plan, out[1], client=client, progress=False)
+            cluster.scale(2)
+            client.wait_for_workers(2, timeout=600)  # a guard: the new worker says when it is up
+            run_sweep(LEV, plan, out[2], client=client, progress=False)
+    finally:
+        cluster.close()
     return plan, out
 
 
