@@ -52,10 +52,7 @@ class Scheduler:
         path = Path(self.file)
         if not path.is_file():
             raise ClusterError(f"{path}: no such scheduler file")
-        try:
-            address = json.loads(path.read_text()).get("address")
-        except (ValueError, OSError, AttributeError) as exc:
-            raise ClusterError(f"{path}: not a Dask scheduler file ({exc})") from None
+        address = _read_scheduler_file(path).get("address")
         if not isinstance(address, str) or "://" not in address:
             raise ClusterError(f"{path}: not a Dask scheduler file (no 'address' like tls://HOST:PORT)")
         return address
@@ -125,6 +122,27 @@ def close_local(cluster, abandoned: bool = False) -> None:
         with contextlib.suppress(Exception):  # the close below still ends every worker, only slower
             cluster.sync(kill)
     cluster.close()
+
+
+SCHEDULER_FILE_WAIT = 2.0  # s: Dask writes its scheduler file in place, so a reader can see it half written
+
+
+def _read_scheduler_file(path: Path) -> dict:
+    """The scheduler file's JSON; read again while it does not parse for SCHEDULER_FILE_WAIT s, as a
+    scheduler starting beside ``cosim`` may be writing it."""
+    import time
+
+    deadline = time.monotonic() + SCHEDULER_FILE_WAIT
+    while True:
+        try:
+            found = json.loads(path.read_text())
+            if not isinstance(found, dict):
+                raise ValueError("not a JSON object")
+            return found
+        except (ValueError, OSError) as exc:
+            if time.monotonic() >= deadline:
+                raise ClusterError(f"{path}: not a Dask scheduler file ({exc})") from None
+            time.sleep(0.05)
 
 
 def connect(scheduler: Scheduler) -> "Client":  # noqa: F821

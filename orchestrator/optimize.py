@@ -33,6 +33,7 @@ import pandas as pd
 from cosim.errors import CosimError
 
 from . import fingerprint, metadata, study_check, sweep_store
+from .cluster import close_local
 from .optimize_file import REFERENCE, Problem
 from .run import prepare
 from .sweep import Evaluator, row, start_client
@@ -249,6 +250,7 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
     cluster = None
     if own:  # before the folder is made: a scheduler that cannot run the points leaves nothing behind
         client, cluster = start_client(scheduler, workers)
+    ended = False
     try:
         if restart:
             fingerprint.clear(out)
@@ -256,11 +258,12 @@ def optimize(system, problem: Problem, out: str | Path, *, workers: int = 2, sch
         fingerprint.write(out, mark)  # before any result
         evaluator = TimeDomain(system, problem, out, client)
         outcome = Optimization(problem, evaluator, stream).run()
+        ended = True
     finally:
         if own:
             client.close()
             if cluster is not None:
-                cluster.close()
+                close_local(cluster, abandoned=not ended)  # interrupted: its evaluations in flight are given up
     info = {"system": system.name, "system_file": str(source) if source else None,
             "system_sha256": metadata.system_hash(system),
             "optimization_file": str(problem.source) if problem.source else None,

@@ -49,3 +49,31 @@ def test_a_local_cluster_has_no_dashboard_and_listens_on_no_port_8787():
     finally:
         client.close()
         cluster.close()
+
+
+def test_a_scheduler_file_being_written_is_read_once_whole_and_a_broken_one_is_named(tmp_path, monkeypatch):
+    """Dask writes its scheduler file in place: a `cosim` started beside a starting scheduler can read
+    it half written. The address is taken once the file parses; a file that never does is one error
+    naming it, after SCHEDULER_FILE_WAIT s."""
+    import threading
+
+    import pytest
+
+    from cosim.errors import CosimError
+    from orchestrator import cluster
+
+    path = tmp_path / "scheduler.json"
+    path.write_text('{"type": "Scheduler", "addr')  # the scheduler is still writing
+    done = threading.Timer(0.3, lambda: path.write_text('{"type": "Scheduler", "address": "tcp://127.0.0.1:8786"}'))
+    done.start()
+    try:
+        assert cluster.Scheduler(file=path).target() == "tcp://127.0.0.1:8786"
+    finally:
+        done.cancel()
+    monkeypatch.setattr(cluster, "SCHEDULER_FILE_WAIT", 0.2)
+    path.write_text("[1, 2")
+    with pytest.raises(CosimError, match=f"{path}: not a Dask scheduler file"):
+        cluster.Scheduler(file=path).target()
+    path.write_text("[1, 2]")  # JSON, but not a scheduler's
+    with pytest.raises(CosimError, match="not a Dask scheduler file"):
+        cluster.Scheduler(file=path).target()
