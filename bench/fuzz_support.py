@@ -214,17 +214,23 @@ class CheckedCalls(RuleBasedStateMachine):
         return (f"{self.PREFIX}GetReal", vrs, len(self.reals), out)
 
 
-def main(doc, machine_for, argv=None):
-    """The campaign over one FMU: ``machine_for(path, kind, stats)`` gives the state machine."""
+def _parser(doc):
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
-    p.add_argument("fmu")
+    p.add_argument("fmu", nargs="?")
     p.add_argument("--kind", choices=["CS", "ME"], default="CS")
     p.add_argument("--examples", type=int, default=50, help="call sequences to try")
     p.add_argument("--steps", type=int, default=40, help="calls per sequence (at most)")
     p.add_argument("--random", action="store_true", help="explore anew (default: the same sequences every run)")
     p.add_argument("--hang-seconds", type=float, default=60.0, help="a sequence running longer than this is a hang")
-    args = p.parse_args(argv)
-    faulthandler.enable()
+    p.add_argument("--serve", action="store_true",
+                   help="run campaigns one after another, each given as a JSON list of these arguments on a line "
+                        "of standard input; after each, a line 'summary: {...}' (the test suite: one interpreter "
+                        "start for many campaigns, a crash or a hang still ends the process)")
+    return p
+
+
+def campaign(args, machine_for):
+    """One campaign as ``args`` say; its JSON summary (``failure``: None when every invariant held)."""
     stats = Stats()
     machine = machine_for(args.fmu, args.kind, stats)
     machine.TestCase.settings = settings(max_examples=args.examples, stateful_step_count=args.steps, deadline=None,
@@ -241,7 +247,24 @@ def main(doc, machine_for, argv=None):
             print(f"--- {type(e).__name__}: {e}", *getattr(e, "__notes__", []), sep="\n", file=sys.stderr)
         failure = "; ".join(f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}" for e in found)
     faulthandler.cancel_dump_traceback_later()
-    summary = {"fmu": str(args.fmu), "kind": args.kind, **stats.as_dict(), "seconds": round(time.perf_counter() - t0, 2),
-               "failure": failure}
-    print(json.dumps(summary))
-    return 1 if failure else 0
+    return {"fmu": str(args.fmu), "kind": args.kind, **stats.as_dict(), "seconds": round(time.perf_counter() - t0, 2),
+            "failure": failure}
+
+
+def main(doc, machine_for, argv=None):
+    """The campaign over one FMU (or, with --serve, campaigns read from standard input):
+    ``machine_for(path, kind, stats)`` gives the state machine."""
+    p = _parser(doc)
+    args = p.parse_args(argv)
+    faulthandler.enable()
+    if not args.serve:
+        if args.fmu is None:
+            p.error("the FMU to fuzz is missing")
+        summary = campaign(args, machine_for)
+        print(json.dumps(summary))
+        return 1 if summary["failure"] else 0
+    for line in sys.stdin:
+        summary = campaign(p.parse_args(json.loads(line)), machine_for)
+        sys.stderr.flush()
+        print("summary: " + json.dumps(summary), flush=True)
+    return 0

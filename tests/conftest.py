@@ -43,3 +43,19 @@ def pytest_collection_modifyitems(config, items):
                      for defs in info.name2fixturedefs.values() if defs)
         if shared:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
+@pytest.fixture(scope="session")
+def fuzzers():
+    """script -> its long-lived fuzzer process on this worker (tests/fuzz_client.py), started on first use."""
+    from fuzz_client import Fuzzer
+
+    class Started(dict):
+        def __missing__(self, script):
+            self[script] = Fuzzer(script)
+            return self[script]
+
+    started = Started()
+    yield started
+    for fuzzer in started.values():
+        fuzzer.close()

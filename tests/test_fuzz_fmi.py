@@ -1,13 +1,11 @@
-"""FMI call fuzzing of every exported FMU, each run in a subprocess so a crash or a hang is a failure, not the end.
+"""FMI call fuzzing of every exported FMU, each run outside the test process so a crash or a hang is a failure,
+not the end (tests/fuzz_client.py: one fuzzer process per worker, a new one after a crash).
 
 bench/fuzz_fmi.py drives a fuzzed and a shadow instance with hypothesis state machines over the raw
 FMI 2.0 functions; a longer campaign is `python bench/fuzz_fmi.py FMU --examples 2000 --random`."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -21,26 +19,16 @@ EXAMPLES = 15
 # The longest campaign measured takes 3.2 s with the interpreter's start (RoadVariableSpeed, ME, FMI
 # 2.0, 15 sequences; every FMU, both kinds and versions, on an idle machine). The fuzzer calls a run
 # a hang, dumping its stack and exiting, after HANG_S per sequence: 300 s for 15 sequences, 160 s
-# for FMI 3.0's 8, above 50 x that; the subprocess timeout only bounds a fuzzer that cannot even
-# do that, so it comes after it.
+# for FMI 3.0's 8, above 50 x that; the timeout of the wait for a summary only bounds a fuzzer that
+# cannot even do that, so it comes after it.
 HANG_S = 20
-
-
-def fuzz(fmu: Path, kind: str, examples=EXAMPLES, env=None, script=FUZZ):
-    """Run the fuzzer ``script``; return (exit code, summary, stderr). A crash or a hang shows in the exit code."""
-    proc = subprocess.run([sys.executable, str(script), str(fmu), "--kind", kind, "--examples", str(examples),
-                           "--hang-seconds", str(HANG_S)], capture_output=True, text=True,
-                          timeout=HANG_S * examples + 300, env=env)
-    lines = proc.stdout.strip().splitlines()
-    summary = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else None
-    return proc.returncode, summary, proc.stderr
 
 
 @pytest.mark.parametrize("kind", ["CS", "ME"])
 @pytest.mark.parametrize("name", fmus.names())
-def test_fmi_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir):
+def test_fmi_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir, fuzzers):
     path = export(fmus.get(name), fmu_dir).path
-    code, summary, stderr = fuzz(path, kind)
+    code, summary, stderr = fuzzers[FUZZ].run(path, kind, EXAMPLES, HANG_S, timeout=HANG_S * EXAMPLES + 300)
     assert summary is not None, f"the fuzzer died (exit {code}): {stderr[-3000:]}"
     assert summary["failure"] is None, stderr[-6000:]
     assert code == 0

@@ -1,4 +1,5 @@
-"""FMI 3.0 call fuzzing of every exported FMU, Co-Simulation and Model Exchange, each in a subprocess.
+"""FMI 3.0 call fuzzing of every exported FMU, Co-Simulation and Model Exchange, each outside
+the test process (tests/fuzz_client.py).
 
 bench/fuzz_fmi3.py drives a fuzzed and a shadow instance with hypothesis state machines over the raw
 FMI 3.0 functions; a longer campaign is `python bench/fuzz_fmi3.py FMU --kind ME --examples 2000 --random`."""
@@ -11,7 +12,7 @@ import math
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Model, FMU3Slave
-from test_fuzz_fmi import ROOT, fuzz
+from test_fuzz_fmi import HANG_S, ROOT
 
 import fmus
 from cosim import export
@@ -23,9 +24,9 @@ ERROR = 3  # fmi3Error
 
 @pytest.mark.parametrize("kind", ["CS", "ME"])
 @pytest.mark.parametrize("name", fmus.names())
-def test_fmi3_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir):
+def test_fmi3_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir, fuzzers):
     path = export(fmus.get(name), fmu_dir, fmi_version=3).path
-    code, summary, stderr = fuzz(path, kind, examples=EXAMPLES, script=FUZZ3)
+    code, summary, stderr = fuzzers[FUZZ3].run(path, kind, EXAMPLES, HANG_S, timeout=HANG_S * EXAMPLES + 300)
     assert summary is not None, f"the fuzzer died (exit {code}): {stderr[-3000:]}"
     assert summary["failure"] is None, stderr[-6000:]
     assert code == 0
