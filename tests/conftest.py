@@ -1,9 +1,7 @@
-"""Shared fixtures: the first components exported once per test session."""
+"""Shared fixtures: the first components, exported once for all test processes (tests/shared_fmus.py)."""
 
 import pytest
-
-import fmus
-from cosim import export
+import shared_fmus
 
 CORE_MODELS = ("Tire", "QuarterCar", "QuarterBody")
 
@@ -14,18 +12,18 @@ def fmu_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def core_fmus(fmu_dir):
-    """name -> path of the exported FMU."""
-    return {name: export(fmus.get(name), fmu_dir).path for name in CORE_MODELS}
+def core_fmus():
+    """name -> path of the exported FMU, from the export cache every test process shares."""
+    return shared_fmus.fmus_of(CORE_MODELS)
 
 
 @pytest.fixture(scope="session")
-def evaluation_fmus(fmu_dir):
-    """name -> path of an Evaluation FMU, exported on first use (the vehicle one takes ~25 s)."""
+def evaluation_fmus():
+    """name -> path of an Evaluation FMU, exported on first use (the vehicle one takes ~25 s cold)."""
 
     class Lazy(dict):
         def __missing__(self, name):
-            self[name] = export(fmus.get(name), fmu_dir).path
+            self[name] = shared_fmus.fmu(name)
             return self[name]
 
     return Lazy()

@@ -5,8 +5,6 @@ mass and also to reduce the magnitude of the resonance peak" against the two-mas
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -16,17 +14,10 @@ from orchestrator.studies import frequency, seed_002
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory, fmu_dir):
+def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("lev_frequency")
-    before = os.environ.get("COSIM_FMU_DIR")
-    os.environ["COSIM_FMU_DIR"] = str(fmu_dir)  # the session's FMUs, not the user's cache
-    try:
-        images, tables, meta = frequency.seed_002(out, seed_002.SPEED, seed_002.CLASS_D, seed_002.SEED_TABLE2)
-    finally:
-        if before is None:
-            del os.environ["COSIM_FMU_DIR"]
-        else:
-            os.environ["COSIM_FMU_DIR"] = before
+    # the FMUs from the export cache every test process shares (tests/shared_fmus.py)
+    images, tables, meta = frequency.seed_002(out, seed_002.SPEED, seed_002.CLASS_D, seed_002.SEED_TABLE2)
     return out, images, dict(tables)
 
 
@@ -63,12 +54,8 @@ def test_road_level_for_the_seed_rms_scales_as_the_square_of_the_rms_ratio(study
                                rtol=1e-9)
 
 
-@pytest.fixture
-def private_fmus(fmu_dir, monkeypatch):
-    monkeypatch.setenv("COSIM_FMU_DIR", str(fmu_dir))
 
-
-def test_bus_modes_from_the_linearized_system_are_seed_001s(tmp_path, private_fmus):
+def test_bus_modes_from_the_linearized_system_are_seed_001s(tmp_path):
     """The bus's unsprung masses and bar diameter are fitted to seed 001's roll and wheel-hop
     frequencies on the 7-DOF matrices (bench/tune_vehicles.py); the linearized system of FMUs must
     give them too.  Bounce and pitch of a bus of plausible mass on the seed's leaf rates stay below
@@ -86,7 +73,7 @@ def test_bus_modes_from_the_linearized_system_are_seed_001s(tmp_path, private_fm
     assert (tmp_path / "modes_vs_seed.csv").is_file()
 
 
-def test_van_body_frequencies_from_the_modes_are_seed_000s(private_fmus):
+def test_van_body_frequencies_from_the_modes_are_seed_000s():
     """Within 0.1 Hz of seed 000's 1.56 / 1.95 Hz, as the drop test (the same tolerance)."""
     from fmus.vehicles import van
     from orchestrator.studies.seed_000 import axle_points

@@ -16,10 +16,11 @@ from cosim.errors import ExportError
 from cosim.systems.build import compile_binary
 
 
-def test_unchanged_declaration_is_not_rebuilt(core_fmus, fmu_dir):
-    before = os.stat(core_fmus["Tire"]).st_mtime_ns
+def test_unchanged_declaration_is_not_rebuilt(fmu_dir):
+    first = export(fmus.get("Tire"), fmu_dir)
+    before = os.stat(first.path).st_mtime_ns
     again = export(fmus.get("Tire"), fmu_dir)
-    assert again.rebuilt is False
+    assert again.rebuilt is False and again.path == first.path
     assert os.stat(again.path).st_mtime_ns == before
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import fmus
-from cosim import export
+import shared_fmus
 
 ROOT = Path(__file__).resolve().parents[1]
 FUZZ = ROOT / "bench" / "fuzz_fmi.py"
@@ -26,8 +26,8 @@ HANG_S = 20
 
 @pytest.mark.parametrize("kind", ["CS", "ME"])
 @pytest.mark.parametrize("name", fmus.names())
-def test_fmi_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir, fuzzers):
-    path = export(fmus.get(name), fmu_dir).path
+def test_fmi_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fuzzers):
+    path = shared_fmus.fmu(name)
     code, summary, stderr = fuzzers[FUZZ].run(path, kind, EXAMPLES, HANG_S, timeout=HANG_S * EXAMPLES + 300)
     assert summary is not None, f"the fuzzer died (exit {code}): {stderr[-3000:]}"
     assert summary["failure"] is None, stderr[-6000:]

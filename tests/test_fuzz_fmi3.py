@@ -15,7 +15,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from test_fuzz_fmi import HANG_S, ROOT
 
 import fmus
-from cosim import export
+import shared_fmus
 
 FUZZ3 = ROOT / "bench" / "fuzz_fmi3.py"
 EXAMPLES = 8
@@ -24,8 +24,8 @@ ERROR = 3  # fmi3Error
 
 @pytest.mark.parametrize("kind", ["CS", "ME"])
 @pytest.mark.parametrize("name", fmus.names())
-def test_fmi3_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fmu_dir, fuzzers):
-    path = export(fmus.get(name), fmu_dir, fmi_version=3).path
+def test_fmi3_calls_in_any_order_never_crash_hang_or_return_nan(name, kind, fuzzers):
+    path = shared_fmus.fmu(name, 3)
     code, summary, stderr = fuzzers[FUZZ3].run(path, kind, EXAMPLES, HANG_S, timeout=HANG_S * EXAMPLES + 300)
     assert summary is not None, f"the fuzzer died (exit {code}): {stderr[-3000:]}"
     assert summary["failure"] is None, stderr[-6000:]
@@ -45,9 +45,9 @@ def _instance(path, kind):
     return md, fmu, fmu._functions, log
 
 
-def test_a_step_from_a_nan_communication_point_is_refused(fmu_dir):
+def test_a_step_from_a_nan_communication_point_is_refused():
     """fmi3DoStep(NaN, h) once passed the check of the step's start time and left the FMU at t = NaN."""
-    path = export(fmus.get("Tire"), fmu_dir, fmi_version=3).path
+    path = shared_fmus.fmu("Tire", 3)
     md, fmu, f, log = _instance(path, "CS")
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
@@ -57,10 +57,10 @@ def test_a_step_from_a_nan_communication_point_is_refused(fmu_dir):
     fmu.freeInstance()
 
 
-def test_an_overflowing_event_indicator_is_an_error_not_inf(fmu_dir):
+def test_an_overflowing_event_indicator_is_an_error_not_inf():
     """A legal but huge start value (hub.z has no bounds) once made fmi3GetFloat64 of an event indicator
     return inf with fmi3OK; now the FMU refuses with a reason, as it does for an overflowing output."""
-    path = export(fmus.get("Tire"), fmu_dir, fmi_version=3).path
+    path = shared_fmus.fmu("Tire", 3)
     md, fmu, f, log = _instance(path, "CS")
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu.enterInitializationMode()
@@ -71,9 +71,9 @@ def test_an_overflowing_event_indicator_is_an_error_not_inf(fmu_dir):
     fmu.freeInstance()
 
 
-def test_an_adjoint_derivative_with_a_nan_seed_is_refused(fmu_dir):
+def test_an_adjoint_derivative_with_a_nan_seed_is_refused():
     """fmi3GetAdjointDerivative once multiplied a NaN seed into the sensitivities and returned them with fmi3OK."""
-    path = export(fmus.get("QuarterCar"), fmu_dir, fmi_version=3).path
+    path = shared_fmus.fmu("QuarterCar", 3)
     md, fmu, f, log = _instance(path, "CS")
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu.enterInitializationMode()
