@@ -16,8 +16,7 @@ import pandas as pd
 import process_support
 import pytest
 
-import fmus
-from cosim import export
+import shared_fmus
 from orchestrator import cli, run, shipping, sweep_file, sweep_store
 
 BIN = Path(sys.executable).parent
@@ -37,16 +36,16 @@ SWEEP = SETTINGS + """[parameters]
 """
 
 
-def client_system(folder: Path, fmu_dir: Path, fmi_version: int = 2) -> Path:
+def client_system(folder: Path, fmi_version: int = 2) -> Path:
     """The LEV quarter car with FMU files (of ``fmi_version``) in ``folder`` and a measured road (CSV) there too.
 
-    The FMUs are copies of the session's exports (``fmu_dir``, which other tests fill too):
-    compiling five of them again here cost 8-16 s of this file's set-up, and the copies in
-    ``folder`` are what the sweep ships and then deletes."""
+    The FMUs are copies of the exports all test processes share (tests/shared_fmus.py): compiling
+    five of them again here cost 8-16 s of this file's set-up, and the copies in ``folder`` are
+    what the sweep ships and then deletes."""
     files = {}
     for model in ("QuarterBody", "QuarterCar", "Tire", "Road", "EvaluationQuarter"):
-        built = export(fmus.get(model), fmu_dir, fmi_version=fmi_version).path
-        copy = folder / "fmus" / built.relative_to(fmu_dir)
+        built = shared_fmus.fmu(model, fmi_version)
+        copy = folder / "fmus" / f"{model}.fmu"
         copy.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(built, copy)
         files[model] = copy.relative_to(folder)
@@ -106,10 +105,10 @@ def cluster(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def swept(cluster, tmp_path_factory, monkeypatch_module, fmu_dir):
+def swept(cluster, tmp_path_factory, monkeypatch_module):
     address, root = cluster
     client_dir = tmp_path_factory.mktemp("client")
-    system = client_system(client_dir, fmu_dir)
+    system = client_system(client_dir)
     (client_dir / "sweep.toml").write_text(SWEEP)
     plan = sweep_file.read(client_dir / "sweep.toml")
     fresh = {p.id: run.run(system, overrides=p.overrides, stop_time=1.0, output_interval=0.01, progress=False)
@@ -190,11 +189,11 @@ SWEEP_FMI3 = SETTINGS + """[parameters]
 
 
 @pytest.fixture(scope="module")
-def swept_fmi3(cluster, tmp_path_factory, fmu_dir):
+def swept_fmi3(cluster, tmp_path_factory):
     """The same cluster (no C compiler on the workers' PATH) sweeping a system of FMI 3.0 FMUs."""
     address, _ = cluster
     client_dir = tmp_path_factory.mktemp("client_fmi3")
-    system = client_system(client_dir, fmu_dir, fmi_version=3)
+    system = client_system(client_dir, fmi_version=3)
     (client_dir / "sweep.toml").write_text(SWEEP_FMI3)
     plan = sweep_file.read(client_dir / "sweep.toml")
     fresh = {p.id: run.run(system, overrides=p.overrides, stop_time=1.0, output_interval=0.01, progress=False)
