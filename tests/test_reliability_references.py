@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import fmus
-from cosim import export
+import shared_fmus
 from cosim.simulation.simulate import simulate
 from cosim.systems import System
 
@@ -61,17 +61,17 @@ def test_every_component_model_has_a_cross_check_reference():
 
 
 @pytest.mark.parametrize("name", fmus.names())
-def test_fmpy_reproduces_the_reference(name, fmu_dir):
+def test_fmpy_reproduces_the_reference(name):
     opt, inputs, ref = case(name)
-    got = GEN.simulate_fmpy(export(fmus.get(name), fmu_dir).path, name, opt, inputs)
+    got = GEN.simulate_fmpy(shared_fmus.fmu(name), name, opt, inputs)
     assert_matches(ref, {k: got[k] for k in got.dtype.names}, "FMPy")
 
 
 @pytest.mark.parametrize("name", fmus.names())
-def test_this_engine_reproduces_the_reference(name, fmu_dir):
+def test_this_engine_reproduces_the_reference(name):
     """One component, its inputs driven from the _in.csv table (linear between rows, as FMPy does)."""
     opt, inputs, ref = case(name)
-    fmu = export(fmus.get(name), fmu_dir).path
+    fmu = shared_fmus.fmu(name)
     system = System.of({"m": str(fmu)}, [], stop_time=opt["StopTime"], step_size=opt["StepSize"],
                        algorithm="jacobi", extrapolate=False)
     system.experiment.start_time = opt["StartTime"]
