@@ -139,7 +139,9 @@ def _read_scheduler_file(path: Path) -> dict:
             if not isinstance(found, dict):
                 raise ValueError("not a JSON object")
             return found
-        except (ValueError, OSError) as exc:
+        except OSError as exc:  # unreadable: waiting does not help
+            raise ClusterError(f"{path}: cannot read the scheduler file ({exc})") from None
+        except ValueError as exc:
             if time.monotonic() >= deadline:
                 raise ClusterError(f"{path}: not a Dask scheduler file ({exc})") from None
             time.sleep(0.05)

@@ -61,12 +61,18 @@ def apply(system, overrides: dict):
         if var == "model":
             if spec.model != value:
                 spec.model, spec.fmu = str(value), None
-                names = _variables(str(value), system.base_dir)
-                spec.parameters = {k: v for k, v in spec.parameters.items()
-                                   if names is None or k in names or any(n.startswith(k + "[") for n in names)}
+                spec.parameters = kept_parameters(spec.parameters, _variables(str(value), system.base_dir))
         else:
             spec.parameters[var] = value
     return system
+
+
+def kept_parameters(parameters: dict, names: set[str] | None) -> dict:
+    """The parameters of a component that the model swapped in also has, by its FMU's variable names
+    (an array parameter ``k`` by its elements ``k[1]``, ...); all of them when the names are unknown.
+    The client (here) and a sweep's workers (sweep_worker.py) keep the same ones."""
+    return {k: v for k, v in parameters.items()
+            if names is None or k in names or any(n.startswith(k + "[") for n in names)}
 
 
 def _variables(model: str, base_dir) -> set[str] | None:

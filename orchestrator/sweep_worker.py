@@ -22,7 +22,7 @@ from cosim.systems import ComponentSpec, ResolvedSystem, System
 from cosim.systems.build import build
 from cosim.systems.resolve import _check_parameters, resolve
 
-from .overrides import OverrideError
+from .overrides import OverrideError, kept_parameters
 from .sweep_faults import TOPIC
 from .shipping import Job, local_value, model_fmu, unpack, worker_workspace
 
@@ -49,7 +49,7 @@ def point_system(base: System, job: Job, blobs, overrides: dict) -> System:
                 fmu = model_fmu(job, blobs, str(value))
                 names = _variable_names(str(fmu))
                 spec.model, spec.fmu = str(value), str(fmu)
-                spec.parameters = {k: v for k, v in spec.parameters.items() if k in names}
+                spec.parameters = kept_parameters(spec.parameters, names)
         else:
             spec.parameters[var] = local_value(job, blobs, value)
     return System(base.name, components, base.connections, base.experiment, None, base.base_dir)

@@ -208,3 +208,15 @@ def test_the_sweep_report_loads_its_images_and_links_in_chromium(sweep_report, b
     assert res.returncode == 0, res.stderr
     problems = check_page(browser, "sweep report", folder / "out" / "report" / "index.html", folder / "out")
     assert not problems, "\n".join(problems)
+
+
+def test_a_swapped_model_keeps_the_parameters_its_fmu_has_on_the_client_and_the_workers():
+    """One rule for both sides of a sweep (orchestrator.overrides.kept_parameters): a parameter the new
+    model's FMU has is kept, an array parameter by its elements (FMI 2.0 names them k[1], k[2]), the
+    others dropped; with the names unknown (a model the system check will name) all are kept."""
+    from orchestrator.overrides import kept_parameters
+
+    given = {"m_b": 400.0, "k": [1.0, 2.0], "d_bw": 1500.0}
+    assert kept_parameters(given, {"m_b", "k[1]", "k[2]", "c_bw"}) == {"m_b": 400.0, "k": [1.0, 2.0]}
+    assert kept_parameters(given, {"kx"}) == {}  # a name that only starts like k is not k
+    assert kept_parameters(given, None) == given

@@ -61,12 +61,18 @@ def from_shared(model_name: str, key: str, out_dir: str | os.PathLike | None, fm
     if out_dir is None or (found := find(model_name, key, None, fmi_version)) is None:
         return None
     import shutil
+    import threading
 
     dest = target(model_name, key, out_dir, fmi_version)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    partial = dest.parent / f".{dest.name}.{os.getpid()}.part"
-    shutil.copyfile(found, partial)
-    os.replace(partial, dest)  # atomic, as a built FMU
+    partial = dest.parent / f".{dest.name}.{os.getpid()}.{threading.get_ident()}.part"
+    try:
+        shutil.copyfile(found, partial)
+        if recorded_key(partial) != key:  # the by-name file was replaced while it was copied
+            return None
+        os.replace(partial, dest)  # atomic, as a built FMU
+    finally:
+        partial.unlink(missing_ok=True)
     return dest
 
 
