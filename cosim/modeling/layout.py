@@ -7,6 +7,7 @@ two cannot disagree."""
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,8 +86,10 @@ class Layout:
         return sorted((s for s in used if s.kind in knowns), key=lambda s: s.index)
 
 
-_BUILT: dict[int, tuple] = {}  # id(model) -> (model, what its layout was built from, layout)
-KEPT = 32  # layouts kept, the oldest dropped beyond that
+# id(model) -> (model, what its layout was built from, layout); the entry holds the model, so its id
+# is not reused while it is kept
+_BUILT: OrderedDict[int, tuple] = OrderedDict()
+KEPT = 32  # layouts kept, the least recently used dropped beyond that
 
 
 def _declared(model: Model) -> tuple:
@@ -104,13 +107,14 @@ def built(model: Model) -> Layout:
     is built anew."""
     declared = _declared(model)
     kept = _BUILT.get(id(model))
-    if kept is not None and kept[0] is model and kept[1] == declared:
+    if kept is not None and kept[1] == declared:
+        _BUILT.move_to_end(id(model))
         return kept[2]
     lay = build(model)
-    _BUILT.pop(id(model), None)
     _BUILT[id(model)] = (model, declared, lay)
+    _BUILT.move_to_end(id(model))
     while len(_BUILT) > KEPT:
-        _BUILT.pop(next(iter(_BUILT)))
+        _BUILT.popitem(last=False)
     return lay
 
 
