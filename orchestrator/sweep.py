@@ -40,16 +40,13 @@ from .sweep_file import Sweep
 from .sweep_worker import recorded, run_points
 
 
-def record_list(job, blobs, options: dict) -> list[str]:
+def record_list(job, describe, options: dict) -> list[str]:
     """The evaluation FMU's criteria outputs plus the sweep's ``record`` (criteria need only the
-    end values, the signals are what the report plots); without either, every output."""
-    import io
-
-    from fmpy import read_model_description
+    end values, the signals are what the report plots); without either, every output.
+    ``describe(sha)``: the model description of the shipped FMU ``sha``."""
 
     def outputs(name):
-        md = read_model_description(io.BytesIO(blobs[job.components[name]["fmu"]]))
-        return [v for v in md.modelVariables if v.causality == "output"]
+        return [v for v in describe(job.components[name]["fmu"]).modelVariables if v.causality == "output"]
 
     return recorded(list(job.components), outputs, options)
 
@@ -87,8 +84,9 @@ class Evaluator:
         self.client = client
         self.job, blobs = shipping.pack(system, swapped_models, override_values)
         self.blobs = blobs
+        self._descriptions = {}
         self.options = dict(options)
-        self.options["record"] = record_list(self.job, blobs, self.options)
+        self.options["record"] = record_list(self.job, self.description, self.options)
         self.ship()
         self.columns = ["time", *self.options["record"]]
 
@@ -112,6 +110,16 @@ class Evaluator:
                     raise ClusterError(f"a worker died during each of {SHIP_ATTEMPTS} shipments of the sweep's "
                                        f"system: {exc}") from None
 
+    def description(self, sha: str):
+        """The model description of the shipped FMU ``sha``, read once (corners share one FMU)."""
+        if sha not in self._descriptions:
+            import io
+
+            from fmpy import read_model_description
+
+            self._descriptions[sha] = read_model_description(io.BytesIO(self.blobs[sha]))
+        return self._descriptions[sha]
+
     def workers(self) -> int:
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
@@ -120,13 +128,8 @@ class Evaluator:
         ``overrides`` (dicts of values, 'comp.model' among them) swaps in for the variables its
         component's own FMU lacks: recorded in the folder's metadata so the report reads units
         instead of declaring every model (6.4 s of the lev corner sweep's 14 s report under load)."""
-        import io
-
-        from fmpy import read_model_description
-
         def of(sha):
-            md = read_model_description(io.BytesIO(self.blobs[sha]))
-            return {v.name: metadata.unit_of(v) for v in md.modelVariables}
+            return {v.name: metadata.unit_of(v) for v in self.description(sha).modelVariables}
 
         units = {f"{name}.{k}": u for name, comp in self.job.components.items() for k, u in of(comp["fmu"]).items()}
         swaps = {(k[:-len(".model")], str(v)) for over in overrides for k, v in over.items() if k.endswith(".model")}
